@@ -1,0 +1,19 @@
+"""Shared test fixtures and paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared"
+CONFORMANCE = SHARED / "mcap-conformance"
+
+
+@pytest.fixture
+def conformance_dir() -> Path:
+    """The MCAP conformance corpus in ``../shared``; skips when it is absent."""
+    if not CONFORMANCE.is_dir():
+        pytest.skip(f"MCAP conformance corpus not found at {CONFORMANCE} (../shared is absent)")
+    return CONFORMANCE
