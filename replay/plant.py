@@ -1,0 +1,104 @@
+"""The replay's plant: the identified actuator plant plus the platform's transmissibility.
+
+Per DOF the tool position (``tau`` [m] or ``phi`` [rad]) is the superposition
+
+    y(s) = P(s) u(s) + T(s) d(s)
+
+* ``P`` is the identified plant :class:`sysid.DofModel` (generalized force -> DOF, including the
+  robot's pole-zero pairs and the input-output delay), discretized with ZOH
+  (:meth:`sysid.DofModel.to_discrete`).
+* ``d`` is the robot's motion at the tool in the same DOF (what the sensors read with the springs
+  blocked) and ``T`` the platform's transmissibility of that motion to the tool: the platform mass
+  ``m`` (:attr:`sysid.DofModel.mass`) on the spring ``k = m w_p^2`` and damper ``c = 2 zeta_p w_p m``
+  of the identified platform mode,
+
+      m y'' = -k (y - d) - c (y' - d')   =>   T(s) = (c s + k) / (m s^2 + c s + k)
+                                                   = (2 zeta_p w_p s + w_p^2) / (s^2 + 2 zeta_p w_p s + w_p^2)
+
+  (the mass cancels). ``w = T d`` is the *open-loop tool motion*: what the tool would do with the
+  actuators off. The replay needs only ``w``; the superposition neglects the reaction of the spring
+  force on the robot (second order in platform mass / robot modal mass).
+
+All models stay in state space (never transfer-function polynomials).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from replay.errors import ReplayInputError
+from sysid.model import DofModel, PlantModel, StateSpaceArrays
+
+__all__ = ["zoh", "transmissibility_ss", "transmissibility_discrete", "LoopPlant", "loop_plant", "block_diag_ss"]
+
+
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization: ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A * dt
+    M[:n, n:] = B * dt
+    E = scipy.linalg.expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def transmissibility_ss(dof: DofModel) -> StateSpaceArrays:
+    """Continuous state space of ``T(s)`` (robot motion at the tool -> tool motion), shape 2 states.
+
+    Scaled section ``z'' + 2 zeta w z' + w^2 z = w^2 d`` with ``x1 = z``, ``x2 = z'/w``;
+    ``T d = z + (2 zeta / w) z' = x1 + 2 zeta x2``.
+    """
+    w, zeta = dof.platform.omega, dof.platform.zeta
+    A = np.array([[0.0, w], [-w, -2.0 * zeta * w]])
+    B = np.array([[0.0], [w]])
+    C = np.array([[1.0, 2.0 * zeta]])
+    return StateSpaceArrays(A, B, C, np.zeros((1, 1)), None)
+
+
+def transmissibility_discrete(dof: DofModel, fs_hz: float) -> StateSpaceArrays:
+    """ZOH discretization of :func:`transmissibility_ss` at ``fs_hz``."""
+    if not (math.isfinite(fs_hz) and fs_hz > 0):
+        raise ReplayInputError(f"fs_hz must be a positive sample rate in Hz; found {fs_hz!r}")
+    ss = transmissibility_ss(dof)
+    Ad, Bd = zoh(ss.A, ss.B, 1.0 / fs_hz)
+    return StateSpaceArrays(Ad, Bd, ss.C.copy(), ss.D.copy(), 1.0 / fs_hz)
+
+
+def block_diag_ss(a: StateSpaceArrays, b: StateSpaceArrays) -> StateSpaceArrays:
+    """Two independent systems side by side (inputs, states and outputs stacked)."""
+    return StateSpaceArrays(
+        scipy.linalg.block_diag(a.A, b.A),
+        scipy.linalg.block_diag(a.B, b.B),
+        scipy.linalg.block_diag(a.C, b.C),
+        scipy.linalg.block_diag(a.D, b.D),
+        a.dt,
+    )
+
+
+@dataclass(frozen=True)
+class LoopPlant:
+    """Discrete two-DOF actuator plant for the replay kernel.
+
+    ``x[k+1] = A x[k] + B [u_tau, u_phi][k]``, ``[tau, phi]_P[k] = C x[k]`` (``D`` is zero: the
+    plant is strictly proper). Shapes ``A (n, n)``, ``B (n, 2)``, ``C (2, n)``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    fs_hz: float
+    delay_samples: tuple[int, int]
+
+
+def loop_plant(model: PlantModel, fs_hz: float) -> LoopPlant:
+    """Block-diagonal discrete plant of both DOF (each with its delay as whole samples)."""
+    if not isinstance(model, PlantModel):
+        raise ReplayInputError(f"model must be a sysid.PlantModel; found {type(model).__name__}")
+    ss = block_diag_ss(model.tau.to_discrete(fs_hz), model.phi.to_discrete(fs_hz))
+    if np.any(ss.D != 0.0):
+        raise ReplayInputError("the discrete plant has a direct feedthrough; expected a strictly proper plant")
+    return LoopPlant(ss.A, ss.B, ss.C, float(fs_hz), (model.tau.delay_samples(fs_hz), model.phi.delay_samples(fs_hz)))
