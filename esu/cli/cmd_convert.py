@@ -1,0 +1,86 @@
+"""``esu convert IN OUT.mcap``: import CSV / UR RTDE CSV / dSPACE MAT / ASAM MDF4 into an ESU log."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``esu convert``."""
+    parser.add_argument("source", metavar="IN", help="source file (.csv/.txt, RTDE .csv, dSPACE .mat, .mf4)")
+    parser.add_argument("output", metavar="OUT.mcap", help="ESU log to write (overwritten)")
+    parser.add_argument("--format", choices=["csv", "rtde_csv", "dspace_mat", "mdf4"],
+                        help="source format (default: detected from the file)")
+    parser.add_argument("--map", dest="maps", action="append", default=[], metavar="FIELD=COLUMN[:UNIT]",
+                        help="map a source column to a schema field, e.g. x_l=sensor_left:mm (repeatable; "
+                             "overrides name matches)")
+    parser.add_argument("--mapping", metavar="MAP.json",
+                        help='JSON mapping {"x_l": {"column": "...", "unit": "mm", "scale": 1}, ...}; --map wins')
+    parser.add_argument("--mode", choices=["off", "stabilizing", "ident_open", "ident_closed", "blocked"],
+                        help="unit mode for a stabilizer record without a mode column")
+    parser.add_argument("--d-m", type=float, default=0.06, help="sensor spacing d [m] (default 0.06)")
+    parser.add_argument("--actuator-arm-m", type=float, default=0.03, help="actuator arm r_a [m] (default 0.03)")
+    parser.add_argument("--force-constant", type=float, nargs="+", default=[10.0], metavar="N_PER_A",
+                        help="force constant(s) [N/A], one for both actuators or left right (default 10)")
+    parser.add_argument("--start-time-ns", type=int, help="acquisition time of the first sample [ns] "
+                        "(default: the file's start time, else 0)")
+    parser.add_argument("--fs-hz", type=float, help="stabilizer sample rate [Hz] (default: declared or measured)")
+    parser.add_argument("--no-fill", action="store_true",
+                        help="refuse instead of filling absent optional fields (counter, setpoints, ...)")
+    parser.add_argument("--decimal", default=".", help="decimal mark of CSV values (default '.')")
+    parser.add_argument("--variable", help="dSPACE MAT: name of the measurement struct if there are several")
+    parser.add_argument("--dry-run", action="store_true", help="check and report, write nothing")
+    parser.add_argument("--json", action="store_true", help="print the conversion record as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Import ``args.source`` and write ``args.output``; prints a summary (or JSON)."""
+    from esu.cli._common import print_json, progress
+    from logging_io.importers import ColumnMapping, ImportOptions, MappingError, import_file, write_imported
+
+    mapping = ColumnMapping.load(args.mapping) if args.mapping else ColumnMapping()
+    mapping = mapping.merged(ColumnMapping.parse(args.maps))
+    kf = args.force_constant
+    if len(kf) not in (1, 2):
+        raise MappingError(f"--force-constant takes one or two values [N/A]; found {len(kf)}")
+    options = ImportOptions(
+        mode=args.mode, d_m=args.d_m, actuator_arm_m=args.actuator_arm_m,
+        force_constant_n_per_a=(kf[0], kf[-1]), start_time_ns=args.start_time_ns,
+        fs_hz=args.fs_hz, fill_missing=not args.no_fill,
+    )
+    reader_options = {}
+    if args.decimal != ".":
+        reader_options["decimal"] = args.decimal
+    if args.variable:
+        reader_options["variable"] = args.variable
+    progress(f"reading {args.source}")
+    imported = import_file(args.source, format=args.format, mapping=mapping.fields or None,
+                           options=options, **reader_options)
+    if not args.dry_run:
+        progress(f"writing {args.output}")
+        write_imported(imported, args.output)
+    record = imported.record
+    if args.json:
+        print_json({"output": None if args.dry_run else args.output, "config": imported.config})
+        return 0
+    print(f"{record.source_file} ({record.format}) -> {'(dry run)' if args.dry_run else args.output}")
+    for channel, n in record.samples.items():
+        frame = imported.channels[channel]
+        duration = float(frame["t"].iloc[-1] - frame["t"].iloc[0])
+        print(f"  {channel}: {n} samples, {duration:.3f} s")
+    print(f"  fs_hz {imported.config['fs_hz']:g}, mode {imported.config['mode']}, "
+          f"start_time_ns {imported.config['start_time_ns']}")
+    for c in record.conversions:
+        factor = "" if c.factor == 1.0 and c.scale == 1.0 else f" x{c.scale * c.factor:g}"
+        print(f"  {c.channel}.{c.field} <- {c.source!r} [{c.unit or '-'}]{factor} -> [{c.si_unit or '-'}]")
+    for f in record.filled:
+        print(f"  {f.channel}.{f.field} filled: {f.how}")
+    if record.unused_columns:
+        shown = ", ".join(record.unused_columns[:12])
+        more = f" (+{len(record.unused_columns) - 12} more)" if len(record.unused_columns) > 12 else ""
+        print(f"  not imported: {shown}{more}")
+    for note in record.notes:
+        print(f"  note: {note}")
+    return 0

@@ -1,0 +1,117 @@
+"""Load a MATLAB MAT file (v5 via scipy, v7.3 via h5py) into plain Python values.
+
+Structs become dicts, struct arrays lists of dicts, char arrays ``str``, numeric arrays numpy
+arrays (a row or column vector becomes ``(n,)``, a 1x1 array a float). Only what dSPACE
+ControlDesk exports needs (numeric, char, struct, cell) is decoded.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from logging_io.importers.errors import SourceFileError, UnknownFormatError, missing_extra
+
+__all__ = ["mat_version", "load_mat"]
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def mat_version(path: str | Path) -> str:
+    """``"7.3"`` for an HDF5-based MAT file, ``"5"`` for a v5/v7 file.
+
+    Raises
+    ------
+    UnknownFormatError
+        If the file is neither.
+    """
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            head = fh.read(520)
+    except OSError as exc:
+        raise SourceFileError(f"cannot read {str(path)!r}: {exc}; check the path") from exc
+    if head[512:520] == _HDF5_SIGNATURE or head[:8] == _HDF5_SIGNATURE:
+        return "7.3"
+    if head[:6] == b"MATLAB" and len(head) >= 128:
+        return "5"
+    raise UnknownFormatError(
+        f"{p.name!r} is not a MATLAB MAT file (v5 or v7.3): its header starts {head[:20]!r}. "
+        f"Export the measurement from ControlDesk as MAT"
+    )
+
+
+def _simplify(value: Any) -> Any:
+    """Squeeze numeric arrays: 1x1 -> float, vectors -> (n,)."""
+    if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+        if value.size == 1:
+            return value.reshape(()).item()
+        if value.ndim == 2 and 1 in value.shape:
+            return value.reshape(-1)
+    return value
+
+
+def _load_v5(path: Path) -> dict[str, Any]:
+    import scipy.io
+
+    try:
+        raw = scipy.io.loadmat(str(path), simplify_cells=True)
+    except (ValueError, TypeError, OSError, NotImplementedError) as exc:
+        raise UnknownFormatError(f"scipy cannot read {path.name!r} as MAT v5: {exc}") from exc
+
+    def walk(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: walk(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [walk(x) for x in v]
+        if isinstance(v, np.ndarray) and v.dtype == object:
+            return [walk(x) for x in v.ravel()]
+        return _simplify(v)
+
+    return {k: walk(v) for k, v in raw.items() if not k.startswith("__")}
+
+
+def _load_v73(path: Path) -> dict[str, Any]:
+    try:
+        import h5py
+    except ImportError as exc:  # pragma: no cover - exercised where h5py is absent
+        raise missing_extra("h5py", "mat73", "reading a MAT v7.3 (HDF5) file") from exc
+
+    def decode(obj: Any, f: Any) -> Any:
+        cls = obj.attrs.get("MATLAB_class", b"")
+        cls = cls.decode() if isinstance(cls, bytes) else str(cls)
+        if isinstance(obj, h5py.Group):
+            fields = {k: obj[k] for k in obj.keys()}
+            refs = {k: d for k, d in fields.items() if isinstance(d, h5py.Dataset) and d.dtype == h5py.ref_dtype
+                    and d.attrs.get("MATLAB_class", b"") in (b"", "")}
+            if refs and len(refs) == len(fields):
+                # struct array: each field is an array of references, one per element
+                n = next(iter(refs.values())).size
+                return [{k: decode(f[d[()].ravel(order="F")[j]], f) for k, d in refs.items()} for j in range(n)]
+            return {k: decode(d, f) for k, d in fields.items()}
+        if obj.attrs.get("MATLAB_empty", 0):
+            return "" if cls == "char" else np.zeros(0)
+        data = obj[()]
+        if obj.dtype == h5py.ref_dtype:  # cell array
+            return [decode(f[r], f) for r in np.asarray(data).ravel(order="F")]
+        if cls == "char":
+            return "".join(chr(c) for c in np.asarray(data).ravel(order="F"))
+        # HDF5 stores MATLAB's column-major arrays transposed
+        return _simplify(np.asarray(data).T)
+
+    try:
+        with h5py.File(path, "r") as f:
+            return {k: decode(f[k], f) for k in f.keys() if not k.startswith("#")}
+    except OSError as exc:
+        raise UnknownFormatError(f"h5py cannot read {path.name!r} as MAT v7.3 (HDF5): {exc}") from exc
+
+
+def load_mat(path: str | Path) -> tuple[str, dict[str, Any]]:
+    """Load every variable of a MAT file; returns ``(version, {name: value})``."""
+    p = Path(path)
+    if not p.is_file():
+        raise SourceFileError(f"source file {str(path)!r} does not exist or is not a file; check the path")
+    version = mat_version(p)
+    return version, (_load_v73(p) if version == "7.3" else _load_v5(p))

@@ -1,0 +1,65 @@
+"""Options of an import that the source file cannot tell: the unit's geometry, mode, start time."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from logging_io.importers.errors import MappingError
+
+__all__ = ["MODE_NAMES", "ImportOptions"]
+
+#: Unit mode names by value (docs/interfaces.md, ``logging_io.Mode``).
+MODE_NAMES: tuple[str, ...] = ("off", "stabilizing", "ident_open", "ident_closed", "blocked")
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """What the importer writes where the source is silent.
+
+    Parameters
+    ----------
+    mode
+        Unit mode name (see :data:`MODE_NAMES`) for a stabilizer channel whose source has no mode
+        column; required in that case. Also the config's ``mode`` for a robot-only import
+        (default ``"off"`` there).
+    d_m
+        Sensor spacing ``d`` [m].
+    actuator_arm_m
+        Actuator lever arm ``r_a`` [m].
+    force_constant_n_per_a
+        Force constants ``(k_l, k_r)`` [N/A].
+    start_time_ns
+        Absolute acquisition time [ns] of the first sample; ``None`` takes the file's start time
+        if it states one, else 0.
+    fs_hz
+        Stabilizer sample rate [Hz] for the config; ``None`` takes the rate the file declares,
+        else the median of the time column.
+    fill_missing
+        Fill absent optional stabilizer fields (counter from the sample index, setpoints and
+        excitation 0, a missing current from its desired/measured twin or 0) and record it;
+        ``False`` makes any absent field an error.
+    """
+
+    mode: str | None = None
+    d_m: float = 0.06
+    actuator_arm_m: float = 0.03
+    force_constant_n_per_a: tuple[float, float] = (10.0, 10.0)
+    start_time_ns: int | None = None
+    fs_hz: float | None = None
+    fill_missing: bool = True
+
+    def __post_init__(self) -> None:
+        if self.mode is not None and self.mode not in MODE_NAMES:
+            raise MappingError(f"mode must be one of {list(MODE_NAMES)}; found {self.mode!r}")
+        for name in ("d_m", "actuator_arm_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise MappingError(f"{name} must be a finite positive length [m]; found {value!r}")
+        kf = self.force_constant_n_per_a
+        if len(kf) != 2 or not all(isinstance(k, (int, float)) and math.isfinite(k) and k > 0 for k in kf):
+            raise MappingError(f"force_constant_n_per_a must be two finite positive values [N/A]; found {kf!r}")
+        if self.start_time_ns is not None and not isinstance(self.start_time_ns, int):
+            raise MappingError(f"start_time_ns must be an integer [ns]; found {self.start_time_ns!r}")
+        if self.fs_hz is not None and not (math.isfinite(self.fs_hz) and self.fs_hz > 0):
+            raise MappingError(f"fs_hz must be a finite positive rate [Hz]; found {self.fs_hz!r}")

@@ -1,0 +1,79 @@
+"""The raw content of a source file, before mapping: named signals with their units and time bases.
+
+Each format reader (``csv_generic``, ``rtde_csv``, ``dspace_mat``, ``mdf4``) returns a
+:class:`SourceTable`; :func:`logging_io.importers.assemble.assemble` maps it onto the schema.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["SourceSignal", "SourceTable"]
+
+
+@dataclass(frozen=True)
+class SourceSignal:
+    """One signal of a source file.
+
+    Attributes
+    ----------
+    name
+        The signal's name in the file (column header, dSPACE ``Y(i).Name``, MDF channel name).
+    values
+        Shape ``(n,)``; numeric, or ``object`` when the file holds text there.
+    unit
+        The unit the file gives, ``None`` if it gives none.
+    timebase
+        Name of the time signal this one is sampled on, ``None`` for a table row (CSV), where the
+        time is another column of the same table.
+    """
+
+    name: str
+    values: np.ndarray
+    unit: str | None = None
+    timebase: str | None = None
+
+    def __post_init__(self) -> None:
+        if np.ndim(self.values) != 1:
+            raise ValueError(
+                f"signal {self.name!r} must be one-dimensional (n_samples,); found shape "
+                f"{np.shape(self.values)}"
+            )
+
+
+@dataclass(frozen=True)
+class SourceTable:
+    """All signals of one source file.
+
+    Attributes
+    ----------
+    path
+        The file's name as given.
+    format
+        Format key (``"csv"``, ``"rtde_csv"``, ``"dspace_mat"``, ``"mdf4"``).
+    signals
+        Name -> signal, in file order; time signals of a time base are signals too.
+    default_mapping
+        Schema field -> signal name that the format itself defines (e.g. RTDE's
+        ``actual_q_0 -> q_0``); a user mapping overrides it.
+    time_candidates
+        Names tried, in order, for the time of row-based tables (CSV) when no mapping gives ``t``.
+    start_time_ns
+        Absolute start of the recording if the file states it (MDF header, ...), else ``None``.
+    fs_hz_hint
+        Sample rate the file declares (dSPACE ``Capture.SamplingPeriod``), else ``None``.
+    info
+        Format-specific facts recorded in the conversion metadata (dialect, MAT version, ...).
+    """
+
+    path: str
+    format: str
+    signals: Mapping[str, SourceSignal]
+    default_mapping: Mapping[str, str] = field(default_factory=dict)
+    time_candidates: tuple[str, ...] = ()
+    start_time_ns: int | None = None
+    fs_hz_hint: float | None = None
+    info: Mapping[str, Any] = field(default_factory=dict)
