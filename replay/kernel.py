@@ -1,21 +1,21 @@
 """The compiled closed-loop replay kernel (numba, ``cache=True``).
 
-One step ``k`` of the loop (both DOF, two sensors, two actuators):
+It runs the same sample as :func:`controller.stabilizer.stabilizer_step` (always enabled,
+``alpha = 1``) inside the plant and sensor loop. One step ``k`` (``j`` runs over tau, phi):
 
-    y[k]     = C_p x_p[k] + w[k]                              true tool [tau, phi] (plant + open-loop motion)
-    s[k]     = [tau + phi d/2, tau - phi d/2] + n[k]          sensors x_l, x_r with noise
-    s_q[k]   = q * floor(s[k] / q + 1/2)                      quantization (q = 0: none)
-    m[k]     = Phi s_q[k - n_s]                               sensor delay n_s; Phi of eq. (2)
-    v[k]     = [tau_d, phi_d, tau_m, phi_m]
-    u_c[k]   = C_c x_c[k] + D_c v[k]                          controller output [u_tau, u_phi]
-    F[k]     = [u_tau/2 + u_phi/(2 r_a), u_tau/2 - u_phi/(2 r_a)]   allocation
-    F_s[k]   = clip(F[k], -F_max, F_max)                      force saturation per actuator
-    x_c[k+1] = A_c x_c[k] + B_c v[k] + B_aw (F_s[k] - F[k])   controller update (+ anti-windup)
-    F_a[k]   = F_s[k - n_c]                                   computation delay n_c samples
-    u_a[k]   = [F_a,l + F_a,r, r_a (F_a,l - F_a,r)]
-    x_p[k+1] = A_p x_p[k] + B_p u_a[k]
+    y[k]     = C_p x_p[k] + w[k]                               true tool [tau, phi] (plant + open-loop motion)
+    s[k]     = Phi^-1 y[k] + n[k]                              sensors x_l, x_r with noise
+    s_q[k]   = q floor(s[k] / q + 1/2)                         quantization (q = 0: none)
+    m[k]     = Phi s_q[k - n_s]                                sensor delay n_s, eq. (2)
+    e_j      = r_j - m_j
+    u_j      = C_j x_j + D_j [r_j, m_j]                        PI + PPF per DOF
+    F        = clip(alloc u, -F_lim, F_lim)                    F_lim = f_rms if thermal limit active else f_peak
+    x_j     <- A_j x_j + B_j [r_j, m_j]; integrator frozen if any actuator saturated and (u_j - u_sat,j) e_j > 0
+    p       <- a p + (1 - a) F^2                               continuous-force (thermal) monitor
+    F_a[k]   = F[k - n_c]                                      computation delay
+    x_p[k+1] = A_p x_p[k] + B_p alloc^-1 F_a[k]                plant input [u_tau, u_phi]
 
-The plain reference implementation lives in the tests; both agree to 1e-9 relative.
+The plain reference (the real :class:`controller.Stabilizer` stepped in Python) lives in the tests.
 """
 
 from __future__ import annotations
@@ -26,95 +26,122 @@ import numpy as np
 __all__ = ["closed_loop_kernel", "linear_ss_kernel"]
 
 
+@numba.njit(cache=True, inline="always")
+def _matvec_add(M, x, out):  # pragma: no cover - compiled
+    """``out += M @ x`` for small dense ``M``."""
+    for i in range(M.shape[0]):
+        acc = 0.0
+        for j in range(M.shape[1]):
+            acc += M[i, j] * x[j]
+        out[i] += acc
+
+
 @numba.njit(cache=True)
 def closed_loop_kernel(
-    Ap, Bp, Cp, Ak, Bk, Ck, Dk, Baw, w, noise, setpoint, d_m, r_a, f_max, quant, n_s, n_c,
-    y_true, y_meas, force, sat,
+    Ap, Bp, Cp, Ak, Bk, Ck, Dk, sensor, sensor_inv, alloc, alloc_inv, f_peak, f_rms, thermal_a,
+    thermal_limit, ii, n_c, w, noise, setpoint, quant, n_s,
+    y_true, y_meas, force, p_thermal, sat,
 ):  # pragma: no cover - compiled
-    """Run the closed loop; fills ``y_true (N, 2)``, ``y_meas (N, 2)``, ``force (N, 2)``, ``sat (N,)``.
+    """Run the closed loop; fills ``y_true, y_meas, force, p_thermal`` (all ``(N, 2)``) and ``sat (N,)``.
 
-    ``w``, ``noise``, ``setpoint`` have shape ``(N, 2)``; ``force`` receives the applied
-    (saturated, delayed) actuator forces [N]; ``sat[k]`` is 1 where a commanded force was clipped.
+    Controller arrays are per DOF as in :class:`controller.StabilizerMatrices`: ``Ak (2, n, n)``,
+    ``Bk (2, n, 2)``, ``Ck (2, n)``, ``Dk (2, 2)``. ``force`` receives the applied (saturated,
+    delayed) forces [N]; ``p_thermal`` the monitor's mean square force [N^2]; ``sat[k] = 1`` where
+    a commanded force was clipped.
     """
     N = w.shape[0]
     n_p = Ap.shape[0]
-    n_k = Ak.shape[0]
+    n_k = Ak.shape[1]
     xp = np.zeros(n_p)
     xp_new = np.zeros(n_p)
-    xk = np.zeros(n_k)
-    xk_new = np.zeros(n_k)
+    xk = np.zeros((2, n_k))
+    xk_new = np.zeros((2, n_k))
     sbuf = np.zeros((n_s + 1, 2))
     fbuf = np.zeros((n_c + 1, 2))
-    v = np.zeros(4)
-    half_d = 0.5 * d_m
+    y = np.zeros(2)
+    s = np.zeros(2)
+    m = np.zeros(2)
+    u = np.zeros(2)
+    f = np.zeros(2)
+    fs_ = np.zeros(2)
+    us = np.zeros(2)
+    ua = np.zeros(2)
+    p = np.zeros(2)
     for k in range(N):
-        tau = w[k, 0]
-        phi = w[k, 1]
-        for j in range(n_p):
-            tau += Cp[0, j] * xp[j]
-            phi += Cp[1, j] * xp[j]
-        y_true[k, 0] = tau
-        y_true[k, 1] = phi
-        xl = tau + phi * half_d + noise[k, 0]
-        xr = tau - phi * half_d + noise[k, 1]
+        y[0] = w[k, 0]
+        y[1] = w[k, 1]
+        _matvec_add(Cp, xp, y)
+        y_true[k, 0] = y[0]
+        y_true[k, 1] = y[1]
+        s[0] = noise[k, 0]
+        s[1] = noise[k, 1]
+        _matvec_add(sensor_inv, y, s)
         if quant > 0.0:
-            xl = quant * np.floor(xl / quant + 0.5)
-            xr = quant * np.floor(xr / quant + 0.5)
-        sbuf[k % (n_s + 1), 0] = xl
-        sbuf[k % (n_s + 1), 1] = xr
+            s[0] = quant * np.floor(s[0] / quant + 0.5)
+            s[1] = quant * np.floor(s[1] / quant + 0.5)
+        sbuf[k % (n_s + 1), 0] = s[0]
+        sbuf[k % (n_s + 1), 1] = s[1]
         if k >= n_s:
-            xl = sbuf[(k - n_s) % (n_s + 1), 0]
-            xr = sbuf[(k - n_s) % (n_s + 1), 1]
+            s[0] = sbuf[(k - n_s) % (n_s + 1), 0]
+            s[1] = sbuf[(k - n_s) % (n_s + 1), 1]
         else:
-            xl = 0.0
-            xr = 0.0
-        v[0] = setpoint[k, 0]
-        v[1] = setpoint[k, 1]
-        v[2] = 0.5 * (xl + xr)
-        v[3] = (xl - xr) / d_m
-        y_meas[k, 0] = v[2]
-        y_meas[k, 1] = v[3]
-        u_tau = 0.0
-        u_phi = 0.0
-        for j in range(n_k):
-            u_tau += Ck[0, j] * xk[j]
-            u_phi += Ck[1, j] * xk[j]
-        for j in range(4):
-            u_tau += Dk[0, j] * v[j]
-            u_phi += Dk[1, j] * v[j]
-        fl = 0.5 * u_tau + u_phi / (2.0 * r_a)
-        fr = 0.5 * u_tau - u_phi / (2.0 * r_a)
-        fls = min(max(fl, -f_max), f_max)
-        frs = min(max(fr, -f_max), f_max)
-        sat[k] = 1 if (fls != fl or frs != fr) else 0
-        dl = fls - fl
-        dr = frs - fr
-        for i in range(n_k):
-            acc = Baw[i, 0] * dl + Baw[i, 1] * dr
-            for j in range(n_k):
-                acc += Ak[i, j] * xk[j]
-            for j in range(4):
-                acc += Bk[i, j] * v[j]
-            xk_new[i] = acc
-        for i in range(n_k):
-            xk[i] = xk_new[i]
-        fbuf[k % (n_c + 1), 0] = fls
-        fbuf[k % (n_c + 1), 1] = frs
+            s[0] = 0.0
+            s[1] = 0.0
+        m[0] = 0.0
+        m[1] = 0.0
+        _matvec_add(sensor, s, m)
+        y_meas[k, 0] = m[0]
+        y_meas[k, 1] = m[1]
+        for j in range(2):
+            acc = Dk[j, 0] * setpoint[k, j] + Dk[j, 1] * m[j]
+            for i in range(n_k):
+                acc += Ck[j, i] * xk[j, i]
+            u[j] = acc
+        f[0] = 0.0
+        f[1] = 0.0
+        _matvec_add(alloc, u, f)
+        any_sat = False
+        for i in range(2):
+            lim = f_rms if (thermal_limit and p[i] > f_rms * f_rms) else f_peak
+            fs_[i] = min(max(f[i], -lim), lim)
+            if fs_[i] != f[i]:
+                any_sat = True
+        sat[k] = 1 if any_sat else 0
+        for j in range(2):
+            for i in range(n_k):
+                acc = Bk[j, i, 0] * setpoint[k, j] + Bk[j, i, 1] * m[j]
+                for l in range(n_k):
+                    acc += Ak[j, i, l] * xk[j, l]
+                xk_new[j, i] = acc
+        if any_sat:
+            us[0] = 0.0
+            us[1] = 0.0
+            _matvec_add(alloc_inv, fs_, us)
+            for j in range(2):
+                if (u[j] - us[j]) * (setpoint[k, j] - m[j]) > 0.0:
+                    xk_new[j, ii] = xk[j, ii]
+        for j in range(2):
+            for i in range(n_k):
+                xk[j, i] = xk_new[j, i]
+        for i in range(2):
+            p[i] = thermal_a * p[i] + (1.0 - thermal_a) * fs_[i] * fs_[i]
+            p_thermal[k, i] = p[i]
+        fbuf[k % (n_c + 1), 0] = fs_[0]
+        fbuf[k % (n_c + 1), 1] = fs_[1]
         if k >= n_c:
-            fal = fbuf[(k - n_c) % (n_c + 1), 0]
-            far = fbuf[(k - n_c) % (n_c + 1), 1]
+            force[k, 0] = fbuf[(k - n_c) % (n_c + 1), 0]
+            force[k, 1] = fbuf[(k - n_c) % (n_c + 1), 1]
         else:
-            fal = 0.0
-            far = 0.0
-        force[k, 0] = fal
-        force[k, 1] = far
-        ua_tau = fal + far
-        ua_phi = r_a * (fal - far)
+            force[k, 0] = 0.0
+            force[k, 1] = 0.0
+        ua[0] = 0.0
+        ua[1] = 0.0
+        fa = force[k]
+        _matvec_add(alloc_inv, fa, ua)
         for i in range(n_p):
-            acc = Bp[i, 0] * ua_tau + Bp[i, 1] * ua_phi
-            for j in range(n_p):
-                acc += Ap[i, j] * xp[j]
-            xp_new[i] = acc
+            xp_new[i] = 0.0
+        _matvec_add(Ap, xp, xp_new)
+        _matvec_add(Bp, ua, xp_new)
         for i in range(n_p):
             xp[i] = xp_new[i]
 
@@ -127,24 +154,17 @@ def linear_ss_kernel(A, B, C, D, u, y):  # pragma: no cover - compiled
     """
     N = u.shape[0]
     n = A.shape[0]
-    m = B.shape[1]
-    p = C.shape[0]
     x = np.zeros(n)
     xn = np.zeros(n)
     for k in range(N):
-        for i in range(p):
-            acc = 0.0
-            for j in range(n):
-                acc += C[i, j] * x[j]
-            for j in range(m):
-                acc += D[i, j] * u[k, j]
-            y[k, i] = acc
+        yk = y[k]
+        for i in range(yk.shape[0]):
+            yk[i] = 0.0
+        _matvec_add(C, x, yk)
+        _matvec_add(D, u[k], yk)
         for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += A[i, j] * x[j]
-            for j in range(m):
-                acc += B[i, j] * u[k, j]
-            xn[i] = acc
+            xn[i] = 0.0
+        _matvec_add(A, x, xn)
+        _matvec_add(B, u[k], xn)
         for i in range(n):
             x[i] = xn[i]

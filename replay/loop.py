@@ -1,10 +1,11 @@
-"""The closed loop the replay runs: discrete controller matrices, the run's signals, and the call
-into the compiled kernel (:mod:`replay.kernel`)."""
+"""The closed loop the replay runs: the run's signals and the call into the compiled kernel
+(:mod:`replay.kernel`) with the stabilizer's own discrete matrices
+(:class:`controller.matrices.StabilizerMatrices`, the coefficients the target runs)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,51 +14,10 @@ from replay.kernel import closed_loop_kernel, linear_ss_kernel
 from replay.plant import LoopPlant
 from replay.sensor import SensorModel
 
-__all__ = ["DiscreteController", "LoopSignals", "run_closed_loop", "simulate_linear"]
+if TYPE_CHECKING:  # pragma: no cover
+    from controller.matrices import StabilizerMatrices
 
-
-@dataclass(frozen=True)
-class DiscreteController:
-    """Discrete two-DOF stabilizer as the kernel runs it.
-
-    ``x[k+1] = A x + B v + B_aw (F_sat - F)``, ``[u_tau, u_phi] = C x + D v`` with
-    ``v = [tau_d, phi_d, tau_m, phi_m]``; forces ``F`` per actuator from the allocation,
-    saturated at ``f_max_n``, applied after ``delay_samples`` samples.
-
-    Shapes: ``A (n, n)``, ``B (n, 4)``, ``C (2, n)``, ``D (2, 4)``, ``B_aw (n, 2)``.
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    B_aw: np.ndarray
-    fs_hz: float
-    delay_samples: int = 1
-    f_max_n: float = 35.0
-    f_rms_n: float = 20.0
-    actuator_arm_m: float = 0.03
-    d_m: float = 0.06
-    force_constant_n_per_a: tuple[float, float] = (10.0, 10.0)
-    thermal_time_constant_s: float = 10.0
-    label: str = ""
-
-    def __post_init__(self) -> None:
-        n = np.asarray(self.A).shape[0]
-        shapes = {"A": (n, n), "B": (n, 4), "C": (2, n), "D": (2, 4), "B_aw": (n, 2)}
-        for name, shape in shapes.items():
-            arr = np.ascontiguousarray(np.asarray(getattr(self, name), dtype=float))
-            if arr.shape != shape:
-                raise ReplayInputError(f"controller matrix {name} must have shape {shape}; found {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ReplayInputError(f"controller matrix {name} holds non-finite values")
-            object.__setattr__(self, name, arr)
-        for name in ("fs_hz", "f_max_n", "f_rms_n", "actuator_arm_m", "d_m", "thermal_time_constant_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ReplayInputError(f"controller {name} must be a positive number; found {v!r}")
-        if int(self.delay_samples) != self.delay_samples or self.delay_samples < 0:
-            raise ReplayInputError(f"delay_samples must be an integer >= 0; found {self.delay_samples!r}")
+__all__ = ["LoopSignals", "run_closed_loop", "simulate_linear"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +30,7 @@ class LoopSignals:
     y_true : (N, 2) true ``[tau, phi]`` [m, rad]
     y_meas : (N, 2) ``[tau, phi]`` as the controller's sensors show them (noise, quantization, delay)
     force : (N, 2) applied actuator forces ``[F_l, F_r]`` [N]
+    p_thermal : (N, 2) the stabilizer's continuous-force monitor (running mean of ``F^2``) [N^2]
     saturated : (N,) bool, a commanded force was clipped at this sample
     """
 
@@ -77,6 +38,7 @@ class LoopSignals:
     y_true: np.ndarray
     y_meas: np.ndarray
     force: np.ndarray
+    p_thermal: np.ndarray
     saturated: np.ndarray
 
 
@@ -92,7 +54,7 @@ def _as_n2(name: str, a: np.ndarray | None, n: int | None) -> np.ndarray:
 
 def run_closed_loop(
     plant: LoopPlant,
-    controller: DiscreteController,
+    matrices: "StabilizerMatrices",
     w: np.ndarray,
     sensor: SensorModel,
     *,
@@ -102,12 +64,26 @@ def run_closed_loop(
 ) -> LoopSignals:
     """Run the closed loop on the open-loop tool motion ``w`` (shape ``(N, 2)``: ``[tau, phi]``).
 
-    The sensor noise is ``noise`` (shape ``(N, 2)``, [m] per sensor) or drawn from ``sensor``
-    with ``rng``; with neither, the loop runs noise-free (quantization and delay still apply).
+    Parameters
+    ----------
+    plant : LoopPlant
+        Discrete actuator plant of both DOF at the controller rate.
+    matrices : controller.matrices.StabilizerMatrices
+        The stabilizer's discrete coefficients and limits (``Stabilizer(config).matrices``).
+    w : ndarray, shape (N, 2)
+        Open-loop tool motion ``[tau, phi]`` [m, rad] (see :mod:`replay.plant`).
+    sensor : SensorModel
+        Quantization and delay (and the noise, when ``rng`` is given).
+    noise : ndarray, shape (N, 2), optional
+        Sensor noise ``[x_l, x_r]`` [m]; else drawn from ``sensor`` with ``rng``; with neither the
+        loop runs noise-free.
+    setpoint : ndarray, shape (N, 2), optional
+        ``[tau_d, phi_d]``; zero by default.
     """
-    if abs(plant.fs_hz - controller.fs_hz) > 1e-9 * controller.fs_hz:
+    dt = 1.0 / plant.fs_hz
+    if abs(matrices.dt - dt) > 1e-9 * dt:
         raise ReplayInputError(
-            f"plant discretized at {plant.fs_hz} Hz but controller runs at {controller.fs_hz} Hz; "
+            f"plant discretized at {plant.fs_hz} Hz but the controller runs at {1.0 / matrices.dt} Hz; "
             "discretize the plant at the controller rate"
         )
     w = _as_n2("w (open-loop tool motion)", w, None)
@@ -119,15 +95,19 @@ def run_closed_loop(
     y_true = np.empty((n, 2))
     y_meas = np.empty((n, 2))
     force = np.empty((n, 2))
+    p_th = np.empty((n, 2))
     sat = np.empty(n, dtype=np.uint8)
-    c = controller
+    m = matrices
+    f64 = lambda a: np.ascontiguousarray(np.asarray(a, dtype=float))  # noqa: E731
     closed_loop_kernel(
-        plant.A, plant.B, plant.C, c.A, c.B, c.C, c.D, c.B_aw, w, noise, setpoint,
-        float(c.d_m), float(c.actuator_arm_m), float(c.f_max_n), float(sensor.quantization_m),
-        int(sensor.delay_samples), int(c.delay_samples), y_true, y_meas, force, sat,
+        f64(plant.A), f64(plant.B), f64(plant.C), f64(m.A), f64(m.B), f64(m.C), f64(m.D),
+        f64(m.sensor), f64(np.linalg.inv(m.sensor)), f64(m.alloc), f64(m.alloc_inv),
+        float(m.f_peak_n), float(m.f_rms_n), float(m.thermal_a), bool(m.thermal_limit),
+        int(m.integrator_state), int(m.delay_samples), w, noise, setpoint,
+        float(sensor.quantization_m), int(sensor.delay_samples), y_true, y_meas, force, p_th, sat,
     )
-    t = np.arange(n) / c.fs_hz
-    return LoopSignals(t, y_true, y_meas, force, sat.astype(bool))
+    t = np.arange(n) * dt
+    return LoopSignals(t, y_true, y_meas, force, p_th, sat.astype(bool))
 
 
 def simulate_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray) -> np.ndarray:
