@@ -1,6 +1,74 @@
 """The PPF + PI stabilizer: sensor transform, control law, discretization, tuning, loop analysis, export.
 
-Never reads logs.
+Never reads logs. See README section "Controller" and docs/interfaces.md for the contract.
 """
 
-__all__: list[str] = []
+from controller.config import SCHEMA_VERSION, ControllerConfig, DofControllerParams
+from controller.discretize import discretize_dof, dof_controller_ss, ppf_state_space, tustin_prewarp_dt
+from controller.errors import AnalysisError, ConfigError, ControllerError, TuningError
+from controller.loop import (
+    ClosedLoopPoles,
+    LoopResponse,
+    LoopSpec,
+    Margins,
+    closed_loop_poles,
+    loop_response,
+    loop_spec,
+    margins,
+)
+from controller.matrices import DOFS, StabilizerMatrices, stabilizer_matrices
+from controller.stabilizer import Stabilizer, StabilizerState, StepOutput, initial_state, stabilizer_step
+from controller.transform import (
+    allocation_matrix,
+    allocation_matrix_inverse,
+    dof_from_forces,
+    dof_to_sensors,
+    forces_from_dof,
+    sensor_matrix,
+    sensor_matrix_inverse,
+    sensors_to_dof,
+)
+from controller.tuning import DofTuning, TuningOptions, TuningResult, tune, tune_dof
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "AnalysisError",
+    "ClosedLoopPoles",
+    "ConfigError",
+    "ControllerConfig",
+    "ControllerError",
+    "DOFS",
+    "DofControllerParams",
+    "DofTuning",
+    "LoopResponse",
+    "LoopSpec",
+    "Margins",
+    "Stabilizer",
+    "StabilizerMatrices",
+    "StabilizerState",
+    "StepOutput",
+    "TuningError",
+    "TuningOptions",
+    "TuningResult",
+    "allocation_matrix",
+    "allocation_matrix_inverse",
+    "closed_loop_poles",
+    "discretize_dof",
+    "dof_controller_ss",
+    "dof_from_forces",
+    "dof_to_sensors",
+    "forces_from_dof",
+    "initial_state",
+    "loop_response",
+    "loop_spec",
+    "margins",
+    "ppf_state_space",
+    "sensor_matrix",
+    "sensor_matrix_inverse",
+    "sensors_to_dof",
+    "stabilizer_matrices",
+    "stabilizer_step",
+    "tune",
+    "tune_dof",
+    "tustin_prewarp_dt",
+]

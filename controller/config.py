@@ -1,0 +1,231 @@
+"""Controller parameters: per-DOF PI + PPF gains and the whole stabilizer's configuration.
+
+Per DOF (paper eqs. 3-6) the control law on the error ``e = r - y`` and the measurement ``y`` is
+
+    u = C_pi(s) e + C_ppf(s) y,    C_pi = kp + ki / s,    C_ppf = g / (s^2 + 2 zeta_c omega_c s + omega_c^2)
+
+(the PPF output is fed back *positively*).  Both classes are frozen, validate themselves and
+serialise to JSON with a schema version.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from controller.errors import ConfigError
+
+__all__ = ["SCHEMA_VERSION", "DofControllerParams", "ControllerConfig"]
+
+#: JSON schema version of :class:`ControllerConfig` ("major.minor"; a reader refuses another major).
+SCHEMA_VERSION = "1.0"
+
+_DISCRETIZATIONS = ("tustin", "zoh")
+_THERMAL_ACTIONS = ("flag", "limit")
+
+
+def _finite(name: str, value: Any, *, minimum: float | None = None, strict: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number; found {value!r}")
+    if minimum is not None and (value <= minimum if strict else value < minimum):
+        rel = ">" if strict else ">="
+        raise ConfigError(f"{name} must be {rel} {minimum}; found {value!r}. Check the controller file.")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class DofControllerParams:
+    """PI + PPF gains of one DOF.
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain [N/m] (tau) or [N m/rad] (phi), >= 0.
+    ki : float
+        Integral gain [N/(m s)] or [N m/(rad s)], >= 0 (``u_i = ki * integral(e) dt``).
+    g : float
+        PPF gain [N/(m s^2)] or [N m/(rad s^2)], >= 0; ``C_ppf(0) = g / omega_c^2``.
+    omega_c : float
+        PPF filter eigenfrequency [rad/s], > 0.
+    zeta_c : float
+        PPF filter damping ratio [-], > 0.
+    """
+
+    kp: float
+    ki: float = 0.0
+    g: float = 0.0
+    omega_c: float = 2.0 * math.pi * 120.0
+    zeta_c: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "g"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name), minimum=0.0))
+        object.__setattr__(self, "omega_c", _finite("omega_c [rad/s]", self.omega_c, minimum=0.0, strict=True))
+        object.__setattr__(self, "zeta_c", _finite("zeta_c", self.zeta_c, minimum=0.0, strict=True))
+
+    @property
+    def f_c_hz(self) -> float:
+        """PPF eigenfrequency [Hz]."""
+        return self.omega_c / (2.0 * math.pi)
+
+    def replace(self, **changes: float) -> "DofControllerParams":
+        """A copy with some parameters changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "DofControllerParams":
+        try:
+            return cls(**{k: d[k] for k in ("kp", "ki", "g", "omega_c", "zeta_c")})
+        except KeyError as exc:
+            raise ConfigError(
+                f"DOF controller parameters need keys kp, ki, g, omega_c, zeta_c; missing {exc}"
+            ) from exc
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The 2-DOF stabilizer: gains per DOF, sample rate, geometry, actuator limits, delay.
+
+    Parameters
+    ----------
+    tau, phi : DofControllerParams
+        Gains of the translation and rotation DOF.
+    fs_hz : float
+        Controller sample rate [Hz] (5 kHz on the real-time target).
+    d_m : float
+        Sensor spacing ``d`` [m] of eq. 2.
+    actuator_arm_m : float
+        Lever arm ``r_a`` [m] of each actuator from the platform centre.
+    force_constant_n_per_a : float or tuple of 2 floats
+        Force constant of the left and right actuator [N/A] (a single value applies to both).
+    f_peak_n : float
+        Peak force per actuator [N]; commands are saturated here.
+    f_rms_n : float
+        Continuous (RMS) force per actuator [N] watched by the thermal monitor.
+    thermal_time_constant_s : float
+        Time constant [s] of the first-order mean of ``F^2`` the monitor compares with ``f_rms_n^2``.
+    delay_samples : int
+        Computation delay in whole samples: the current computed from sample ``k`` is output at ``k + delay_samples``.
+    discretization : {"tustin", "zoh"}
+        PPF filter discretization: Tustin prewarped at ``omega_c`` or zero-order hold. The
+        integrator is always the exact ZOH (forward) integrator.
+    thermal_action : {"flag", "limit"}
+        What the monitor does above ``f_rms_n``: only flag, or also limit each actuator to ``f_rms_n``.
+    ramp_time_s : float
+        Disable ramps the output linearly to zero over this time [s] (0: immediately).
+    """
+
+    tau: DofControllerParams
+    phi: DofControllerParams
+    fs_hz: float = 5000.0
+    d_m: float = 0.06
+    actuator_arm_m: float = 0.03
+    force_constant_n_per_a: float | tuple[float, float] = 10.0
+    f_peak_n: float = 35.0
+    f_rms_n: float = 20.0
+    thermal_time_constant_s: float = 10.0
+    delay_samples: int = 1
+    discretization: str = "tustin"
+    thermal_action: str = "flag"
+    ramp_time_s: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("tau", "phi"):
+            if not isinstance(getattr(self, name), DofControllerParams):
+                raise ConfigError(
+                    f"{name} must be DofControllerParams; found {type(getattr(self, name)).__name__}"
+                )
+        for name in ("fs_hz", "d_m", "actuator_arm_m", "f_peak_n", "f_rms_n", "thermal_time_constant_s"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name), minimum=0.0, strict=True))
+        object.__setattr__(self, "ramp_time_s", _finite("ramp_time_s", self.ramp_time_s, minimum=0.0))
+        kf = self.force_constant_n_per_a
+        kf_t = (kf, kf) if isinstance(kf, (int, float)) and not isinstance(kf, bool) else tuple(kf)
+        if len(kf_t) != 2:
+            raise ConfigError(f"force_constant_n_per_a must be one number or two (left, right); found {kf!r}")
+        kf_t = tuple(_finite("force_constant_n_per_a", v, minimum=0.0, strict=True) for v in kf_t)
+        object.__setattr__(self, "force_constant_n_per_a", kf_t)
+        if isinstance(self.delay_samples, bool) or int(self.delay_samples) != self.delay_samples or self.delay_samples < 0:
+            raise ConfigError(f"delay_samples must be a whole number >= 0; found {self.delay_samples!r}")
+        object.__setattr__(self, "delay_samples", int(self.delay_samples))
+        if self.discretization not in _DISCRETIZATIONS:
+            raise ConfigError(f"discretization must be one of {_DISCRETIZATIONS}; found {self.discretization!r}")
+        if self.thermal_action not in _THERMAL_ACTIONS:
+            raise ConfigError(f"thermal_action must be one of {_THERMAL_ACTIONS}; found {self.thermal_action!r}")
+        if self.f_rms_n > self.f_peak_n:
+            raise ConfigError(
+                f"f_rms_n ({self.f_rms_n} N) must not exceed f_peak_n ({self.f_peak_n} N); check the actuator data"
+            )
+        nyq = math.pi * self.fs_hz
+        for name in ("tau", "phi"):
+            p = getattr(self, name)
+            if p.omega_c >= nyq:
+                raise ConfigError(
+                    f"{name}.omega_c = {p.omega_c:.1f} rad/s is at or above the Nyquist frequency "
+                    f"{nyq:.1f} rad/s of fs_hz = {self.fs_hz}; lower omega_c or raise fs_hz"
+                )
+
+    # -- derived ------------------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """Sample time [s]."""
+        return 1.0 / self.fs_hz
+
+    def dof(self, name: str) -> DofControllerParams:
+        """Gains of DOF ``name`` (``"tau"`` or ``"phi"``)."""
+        if name not in ("tau", "phi"):
+            raise ConfigError(f"DOF must be 'tau' or 'phi'; found {name!r}")
+        return getattr(self, name)
+
+    def replace(self, **changes: Any) -> "ControllerConfig":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # -- JSON ---------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-dict form with ``schema`` and ``schema_version``."""
+        d = dataclasses.asdict(self)
+        d["force_constant_n_per_a"] = list(self.force_constant_n_per_a)
+        return {"schema": "esu.ControllerConfig", "schema_version": SCHEMA_VERSION, **d}
+
+    def to_json(self, **kwargs: Any) -> str:
+        """JSON text of :meth:`to_dict`."""
+        return json.dumps(self.to_dict(), indent=kwargs.pop("indent", 2), **kwargs)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "ControllerConfig":
+        """Inverse of :meth:`to_dict`; refuses another schema major version and unknown fields."""
+        if not isinstance(d, Mapping):
+            raise ConfigError(f"controller config must be a JSON object; found {type(d).__name__}")
+        version = str(d.get("schema_version", ""))
+        if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
+            raise ConfigError(
+                f"controller config schema_version {SCHEMA_VERSION.split('.')[0]}.x expected; found "
+                f"{version or 'none'}. Re-create it with this toolkit version (esu tune)."
+            )
+        body = {k: v for k, v in d.items() if k not in ("schema", "schema_version")}
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(body) - names)
+        if unknown:
+            raise ConfigError(f"controller config has unknown fields {unknown}; known: {sorted(names)}")
+        for dof in ("tau", "phi"):
+            if dof not in body:
+                raise ConfigError(f"controller config lacks '{dof}' (the gains of that DOF)")
+            body[dof] = DofControllerParams.from_dict(body[dof])
+        if isinstance(body.get("force_constant_n_per_a"), list):
+            body["force_constant_n_per_a"] = tuple(body["force_constant_n_per_a"])
+        return cls(**body)
+
+    @classmethod
+    def from_json(cls, text: str) -> "ControllerConfig":
+        """Parse JSON text written by :meth:`to_json`."""
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"controller file is not valid JSON: {exc}") from exc
+        return cls.from_dict(d)

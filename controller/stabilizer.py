@@ -1,0 +1,197 @@
+"""The 2-DOF stabilizer: a pure step function over a small state, and a thin stateful wrapper.
+
+One sample ``k`` (all in SI; ``j`` runs over the DOF tau, phi):
+
+    y = Phi [x_l, x_r],  r = [tau_d, phi_d],  e = r - y                      sensor transform (eq. 2)
+    u_j = C_j x_j + D_j [r_j, y_j]                                           PI + PPF (eqs. 3-6)
+    F = clip(alloc u, -F_lim, F_lim)                                         per-actuator saturation
+    x_j <- A_j x_j + B_j [r_j, y_j]; integrator row frozen when the
+          saturated DOF force is short of u_j on the side e_j pushes to      anti-windup (clamping)
+    alpha <- alpha +- ramp_step (enable / disable ramp), F_out = alpha F    bumpless transfer
+    p <- a p + (1 - a) F_out^2, overload = p > F_rms^2                       continuous-force monitor
+    output F_out delayed by ``delay_samples``; i = F / k_f                  computation delay
+
+``F_lim`` is ``f_peak_n``, or ``f_rms_n`` for an actuator whose monitor reads overload when
+``thermal_action == "limit"``. While disabled (``alpha == 0``) the PPF filter keeps tracking the
+measurement and the integrator is held at zero, so enabling ramps in from zero output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.config import ControllerConfig
+from controller.matrices import DOFS, StabilizerMatrices, stabilizer_matrices
+
+__all__ = ["StabilizerState", "StepOutput", "initial_state", "stabilizer_step", "Stabilizer"]
+
+
+@dataclass(frozen=True, eq=False)
+class StabilizerState:
+    """The stabilizer's whole state between two samples.
+
+    Attributes
+    ----------
+    x : ndarray, shape (2, 3)
+        Controller states per DOF ``[x_i (N or N m), eta, eta'/omega_c]``.
+    delay : ndarray, shape (delay_samples, 2)
+        Actuator forces [N] waiting to be output, oldest first.
+    p : ndarray, shape (2,)
+        Thermal monitor: running mean of ``F^2`` [N^2] per actuator.
+    alpha : float
+        Output scale in [0, 1] (1 = fully enabled).
+    enabled : bool
+    n_saturated, n_overload : int
+        Samples so far with any actuator saturated / any monitor above ``f_rms_n``.
+    """
+
+    x: np.ndarray
+    delay: np.ndarray
+    p: np.ndarray
+    alpha: float
+    enabled: bool
+    n_saturated: int = 0
+    n_overload: int = 0
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """What one sample produced.
+
+    ``i_des`` [A] and ``force_n`` [N] are the (delayed) outputs (left, right); ``force_cmd_n`` is
+    this sample's force before saturation; ``saturated`` and ``overload`` flag each actuator.
+    """
+
+    i_des: tuple[float, float]
+    force_n: tuple[float, float]
+    force_cmd_n: tuple[float, float]
+    saturated: tuple[bool, bool]
+    overload: tuple[bool, bool]
+
+
+def initial_state(m: StabilizerMatrices, *, enabled: bool = True) -> StabilizerState:
+    """The rest state: zero filters, empty delay line, cold actuators."""
+    return StabilizerState(
+        x=np.zeros((2, 3)),
+        delay=np.zeros((m.delay_samples, 2)),
+        p=np.zeros(2),
+        alpha=1.0 if enabled else 0.0,
+        enabled=enabled,
+    )
+
+
+def stabilizer_step(
+    m: StabilizerMatrices, s: StabilizerState, x_l: float, x_r: float, tau_d: float = 0.0, phi_d: float = 0.0
+) -> tuple[StabilizerState, StepOutput]:
+    """Advance the stabilizer by one sample (pure: returns a new state, ``s`` is untouched).
+
+    Parameters
+    ----------
+    m : StabilizerMatrices
+    s : StabilizerState
+    x_l, x_r : float
+        Sensor readings [m].
+    tau_d, phi_d : float
+        Setpoints [m], [rad].
+    """
+    ii = m.integrator_state
+    y = m.sensor @ np.array([x_l, x_r], dtype=float)  # eq. 2
+    r = np.array([tau_d, phi_d], dtype=float)
+    e = r - y
+    u = np.array([m.C[j] @ s.x[j] + m.D[j, 0] * r[j] + m.D[j, 1] * y[j] for j in range(2)])
+    f_cmd = m.alloc @ u
+    over_prev = s.p > m.f_rms_n**2
+    lim = np.where(over_prev & m.thermal_limit, m.f_rms_n, m.f_peak_n)
+    f_sat = np.clip(f_cmd, -lim, lim)
+    sat = f_sat != f_cmd
+    u_sat = m.alloc_inv @ f_sat
+    x_new = np.array([m.A[j] @ s.x[j] + m.B[j] @ np.array([r[j], y[j]]) for j in range(2)])
+    if sat.any():
+        for j in range(2):
+            # conditional integration: freeze when the integrator would push further into the limit
+            if (u[j] - u_sat[j]) * e[j] > 0.0:
+                x_new[j, ii] = s.x[j, ii]
+    alpha = min(1.0, s.alpha + m.ramp_step) if s.enabled else max(0.0, s.alpha - m.ramp_step)
+    if alpha == 0.0:
+        x_new[:, ii] = 0.0
+    f_out = alpha * f_sat
+    p = m.thermal_a * s.p + (1.0 - m.thermal_a) * f_out**2
+    over = p > m.f_rms_n**2
+    if m.delay_samples:
+        out = s.delay[0]
+        delay = np.vstack([s.delay[1:], f_out[None, :]])
+    else:
+        out = f_out
+        delay = s.delay
+    i_des = out / m.kf
+    new = StabilizerState(
+        x=x_new,
+        delay=delay,
+        p=p,
+        alpha=alpha,
+        enabled=s.enabled,
+        n_saturated=s.n_saturated + int(bool(sat.any()) and alpha > 0.0),
+        n_overload=s.n_overload + int(bool(over.any())),
+    )
+    step = StepOutput(
+        i_des=(float(i_des[0]), float(i_des[1])),
+        force_n=(float(out[0]), float(out[1])),
+        force_cmd_n=(float(f_cmd[0]), float(f_cmd[1])),
+        saturated=(bool(sat[0]), bool(sat[1])),
+        overload=(bool(over[0]), bool(over[1])),
+    )
+    return new, step
+
+
+class Stabilizer:
+    """Stateful wrapper around :func:`stabilizer_step`.
+
+    Parameters
+    ----------
+    config : ControllerConfig
+    enabled : bool
+        Start enabled (default) or off.
+
+    Examples
+    --------
+    >>> st = Stabilizer(ControllerConfig(tau=DofControllerParams(kp=1e5), phi=DofControllerParams(kp=100.0)))
+    >>> i_l, i_r = st.step(1e-4, 1e-4)
+    """
+
+    def __init__(self, config: ControllerConfig, enabled: bool = True) -> None:
+        self.config = config
+        self.matrices: StabilizerMatrices = stabilizer_matrices(config)
+        self._start_enabled = enabled
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the rest state (zero filters, empty delay line, cold actuators)."""
+        self.state: StabilizerState = initial_state(self.matrices, enabled=self._start_enabled)
+        self.last: StepOutput | None = None
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the controller is (being) switched on."""
+        return self.state.enabled
+
+    def enable(self) -> None:
+        """Switch on: the output ramps in from zero over ``ramp_time_s``."""
+        self.state = dataclasses.replace(self.state, enabled=True)
+
+    def disable(self) -> None:
+        """Switch off: the output ramps to zero over ``ramp_time_s``; the integrator is then cleared."""
+        self.state = dataclasses.replace(self.state, enabled=False)
+
+    def step(self, x_l: float, x_r: float, tau_d: float = 0.0, phi_d: float = 0.0) -> tuple[float, float]:
+        """One sample: sensor readings [m] and setpoints -> desired currents ``(i_des_l, i_des_r)`` [A]."""
+        self.state, self.last = stabilizer_step(self.matrices, self.state, x_l, x_r, tau_d, phi_d)
+        return self.last.i_des
+
+    # per-DOF discrete matrices (contract: "discrete matrices per DOF for compiled loops")
+    def dof_matrices(self, dof: str):
+        """Discrete controller of ``dof`` as :class:`sysid.StateSpaceArrays` (inputs ``[r, y]``)."""
+        self.config.dof(dof)  # validates the name
+        return self.matrices.dof(DOFS.index(dof))

@@ -1,0 +1,294 @@
+"""Tuning per the paper (section III.A): P to a closed-loop resonance, PPF onto it, g for damping, then I.
+
+Per DOF, on the loop as implemented (discrete at ``fs_hz``, ZOH plant, computation delay):
+
+1. raise ``kp`` until the P-only closed-loop resonance sits at ``target_resonance_hz``
+   (start ``kp = m w_t^2 - k`` with ``m`` the plant's high-frequency mass and ``k = 1/P(0)``;
+   then root finding on the resonant closed-loop pole frequency);
+2. ``omega_c`` = that resonance, ``zeta_c`` = 0.5;
+3. raise ``g`` (as the PPF ratio ``rho = g / ((k + kp) omega_c^2)``, the single-mode PPF
+   condition being ``rho < 1``) until the least damped closed-loop pole near the resonance
+   reaches ``target_damping``;
+4. add the I part ``ki = kp 2 pi f_i`` with the largest corner ``f_i <= integral_corner_hz``
+   (halving it) that keeps the loop stable with the stated margins; it removes the static
+   offset ``1 - G(0)`` that the PPF adds.
+
+Refuses with :class:`TuningError` and the reason when a step cannot meet its constraint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+from controller.config import ControllerConfig, DofControllerParams
+from controller.errors import TuningError
+from controller.loop import LoopSpec, Margins, closed_loop_poles, loop_response, margins
+from controller.response import plant_response
+from sysid.model import DofModel, PlantModel
+
+__all__ = ["TuningOptions", "DofTuning", "TuningResult", "tune", "tune_dof", "resonance"]
+
+
+@dataclass(frozen=True)
+class TuningOptions:
+    """Targets and constraints of :func:`tune` (frequencies in Hz, angles in degrees)."""
+
+    target_resonance_hz: float = 120.0
+    zeta_c: float = 0.5
+    target_damping: float = 0.05
+    integral_corner_hz: float = 5.0
+    min_integral_corner_hz: float = 0.05
+    min_gain_margin_db: float = 2.0
+    min_phase_margin_deg: float = 10.0
+    min_modulus_margin: float = 0.15
+    ppf_ratio_grid: int = 48
+
+    def __post_init__(self) -> None:
+        for n in ("target_resonance_hz", "zeta_c", "target_damping", "integral_corner_hz", "min_integral_corner_hz"):
+            v = getattr(self, n)
+            if not (math.isfinite(v) and v > 0):
+                raise TuningError(f"tuning option {n} must be a finite positive number; found {v!r}")
+        if self.target_damping >= 1:
+            raise TuningError(f"target_damping must be < 1; found {self.target_damping}")
+
+
+@dataclass(frozen=True)
+class DofTuning:
+    """What :func:`tune` did for one DOF: the numbers behind each step."""
+
+    dof: str
+    params: DofControllerParams
+    resonance_hz: float
+    resonance_damping: float
+    ppf_ratio: float
+    integral_corner_hz: float
+    static_offset_without_i: float
+    margins: Margins
+    steps: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Result of :func:`tune`: the configuration, what was done (``steps``) and per-DOF details."""
+
+    config: ControllerConfig
+    steps: tuple[str, ...]
+    tau: DofTuning
+    phi: DofTuning
+    options: TuningOptions = field(default_factory=TuningOptions)
+
+    def to_dict(self) -> dict[str, Any]:
+        from esu.cli._common import to_jsonable  # plain converter of dataclasses / numpy
+
+        return {
+            "config": self.config.to_dict(),
+            "steps": list(self.steps),
+            "tau": to_jsonable(self.tau),
+            "phi": to_jsonable(self.phi),
+            "options": to_jsonable(self.options),
+        }
+
+
+def resonance(spec: LoopSpec, f_lo_hz: float, f_hi_hz: float) -> tuple[float, float]:
+    """``(f_hz, zeta)`` of the least damped closed-loop pole with ``f_lo_hz <= f <= f_hi_hz``."""
+    r = closed_loop_poles(spec).resonances(f_lo_hz, f_hi_hz)
+    if r.f_hz.size == 0:
+        return math.nan, math.nan
+    i = int(np.argmin(r.zeta))
+    return float(r.f_hz[i]), float(r.zeta[i])
+
+
+def _p_resonance_hz(spec: LoopSpec, kp: float, band: tuple[float, float]) -> float:
+    r = closed_loop_poles(spec.with_params(DofControllerParams(kp=kp))).resonances(*band)
+    r_f = r.f_hz[r.zeta < 0.3]
+    return float(r_f.max()) if r_f.size else math.nan
+
+
+def tune_dof(
+    plant: DofModel,
+    dof: str,
+    options: TuningOptions,
+    *,
+    fs_hz: float = 5000.0,
+    delay_samples: int = 1,
+    method: str = "tustin",
+) -> DofTuning:
+    """Tune one DOF (see the module docstring); raises :class:`TuningError` with the reason."""
+    o = options
+    steps: list[str] = []
+    spec = LoopSpec(plant, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz)
+    k = 1.0 / float(plant_response(plant, np.array([0.0]))[0].real)
+    m = plant.mass
+    wt = 2 * math.pi * o.target_resonance_hz
+    if o.target_resonance_hz >= 0.25 * fs_hz:
+        raise TuningError(
+            f"{dof}: target resonance {o.target_resonance_hz} Hz must be below fs/4 = {fs_hz / 4} Hz; lower it"
+        )
+    # 1. P gain to the target resonance
+    kp0 = m * wt**2 - k
+    if kp0 <= 0:
+        raise TuningError(
+            f"{dof}: the plant's own resonance (k = {k:.4g}, m = {m:.4g}) is already above "
+            f"{o.target_resonance_hz} Hz; a P gain cannot place the closed-loop resonance there. Raise the target."
+        )
+    band = (o.target_resonance_hz / 3.0, min(3.0 * o.target_resonance_hz, 0.45 * fs_hz))
+
+    def f_err(kp: float) -> float:
+        return _p_resonance_hz(spec, kp, band) - o.target_resonance_hz
+
+    lo, hi = 0.3 * kp0, 3.0 * kp0
+    try:
+        kp = scipy.optimize.brentq(f_err, lo, hi, xtol=1e-9 * kp0)
+    except ValueError as exc:
+        raise TuningError(
+            f"{dof}: no P gain in [{lo:.4g}, {hi:.4g}] places the closed-loop resonance at "
+            f"{o.target_resonance_hz} Hz (plant mass {m:.4g}, stiffness {k:.4g})"
+        ) from exc
+    f_res = _p_resonance_hz(spec, kp, band)
+    f_p, z_p = resonance(spec.with_params(DofControllerParams(kp=kp)), *band)
+    steps.append(
+        f"{dof}: kp = {kp:.6g} places the P-only closed-loop resonance at {f_res:.2f} Hz "
+        f"(damping {z_p:.4f}; first guess m w^2 - k = {kp0:.6g})"
+    )
+    # 2. PPF onto the resonance
+    wc = 2 * math.pi * f_res
+    steps.append(f"{dof}: PPF omega_c = 2 pi {f_res:.2f} Hz = {wc:.2f} rad/s, zeta_c = {o.zeta_c}")
+
+    # 3. PPF gain for damping
+    def with_ratio(rho: float, ki: float = 0.0) -> DofControllerParams:
+        return DofControllerParams(kp=kp, ki=ki, g=rho * (k + kp) * wc**2, omega_c=wc, zeta_c=o.zeta_c)
+
+    def damping(rho: float) -> tuple[float, bool]:
+        sp = spec.with_params(with_ratio(rho))
+        return resonance(sp, *band)[1], closed_loop_poles(sp).stable
+
+    grid = np.linspace(0.02, 0.98, o.ppf_ratio_grid)
+    damp = []
+    rho = math.nan
+    for r in grid:
+        zr, st = damping(r)
+        damp.append(zr if st else -math.inf)
+        if st and zr >= o.target_damping:
+            rho = float(r)
+            break
+    if not math.isfinite(rho):
+        best = int(np.argmax(damp))
+        raise TuningError(
+            f"{dof}: no PPF gain below the PPF limit (ratio g/((k+kp) w_c^2) < 1) reaches resonance damping "
+            f"{o.target_damping}; best stable damping {damp[best]:.4f} at ratio {grid[best]:.2f}. "
+            "Lower target_damping or target_resonance_hz, or reduce the delay."
+        )
+    i = list(grid).index(rho)
+    if i > 0:  # refine between the last grid point below target and the first above
+        a = grid[i - 1]
+        try:
+            rho = scipy.optimize.brentq(lambda r: damping(r)[0] - o.target_damping, a, rho, xtol=1e-6)
+        except ValueError:
+            pass
+    f_d, z_d = resonance(spec.with_params(with_ratio(rho)), *band)
+    G0 = loop_response(spec.with_params(with_ratio(rho)), np.array([1e-3])).G[0]
+    offset = float(1.0 - G0.real)
+    steps.append(
+        f"{dof}: PPF ratio g/((k+kp) w_c^2) = {rho:.4f} (g = {with_ratio(rho).g:.6g}) damps the resonance to "
+        f"{z_d:.4f} at {f_d:.2f} Hz; static offset 1 - G(0) = {offset:.4f}"
+    )
+    # 4. I part with margins: largest corner <= integral_corner_hz; if none at this PPF gain, raise g
+    def check(rho_: float, fi_: float) -> tuple[bool, DofControllerParams, Margins]:
+        p_ = with_ratio(rho_, ki=kp * 2 * math.pi * fi_)
+        mg_ = margins(spec.with_params(p_))
+        ok_ = (
+            mg_.stable
+            and abs(mg_.gain_margin_db) >= o.min_gain_margin_db
+            and abs(mg_.phase_margin_deg) >= o.min_phase_margin_deg
+            and mg_.modulus_margin >= o.min_modulus_margin
+        )
+        return ok_, p_, mg_
+
+    rhos = [rho] + [float(r) for r in grid if r > rho + 1e-9]
+    tried = []
+    found = False
+    fi = o.integral_corner_hz
+    while fi >= o.min_integral_corner_hz and not found:
+        for r in rhos:
+            ok, p, mg = check(r, fi)
+            if ok:
+                found = True
+                if r != rho:
+                    steps.append(
+                        f"{dof}: margins not met at ratio {rho:.4f}; raised the PPF ratio to {r:.4f} "
+                        f"(resonance damping {resonance(spec.with_params(with_ratio(r)), *band)[1]:.4f})"
+                    )
+                    rho = r
+                break
+        if not found:
+            tried.append(
+                f"f_i {fi:.3g} Hz, PPF ratio up to {rhos[-1]:.2f}: best stable={mg.stable}, GM {mg.gain_margin_db:.2f} dB, "
+                f"PM {mg.phase_margin_deg:.1f} deg, MM {mg.modulus_margin:.3f}"
+            )
+            fi /= 2.0
+    if not found:
+        raise TuningError(
+            f"{dof}: no integral corner between {o.min_integral_corner_hz} and {o.integral_corner_hz} Hz and no PPF "
+            f"ratio in [{rhos[0]:.2f}, {rhos[-1]:.2f}] keeps the loop stable with GM >= {o.min_gain_margin_db} dB, "
+            f"PM >= {o.min_phase_margin_deg} deg, MM >= {o.min_modulus_margin}; tried: " + "; ".join(tried)
+            + ". Relax the margins, lower target_resonance_hz or reduce the computation delay."
+        )
+    steps.append(
+        f"{dof}: I part ki = kp 2 pi {fi:.3g} Hz = {p.ki:.6g} removes the static offset; margins: "
+        f"GM {mg.gain_margin_db:.2f} dB at {mg.phase_crossover_hz:.1f} Hz, PM {mg.phase_margin_deg:.1f} deg at "
+        f"{mg.gain_crossover_hz:.1f} Hz, MM {mg.modulus_margin:.3f} at {mg.modulus_margin_hz:.1f} Hz"
+    )
+    f_fin, z_fin = resonance(spec.with_params(p), *band)
+    return DofTuning(
+        dof=dof,
+        params=p,
+        resonance_hz=f_fin,
+        resonance_damping=z_fin,
+        ppf_ratio=float(rho),
+        integral_corner_hz=float(fi),
+        static_offset_without_i=offset,
+        margins=mg,
+        steps=tuple(steps),
+    )
+
+
+def tune(
+    plant: PlantModel,
+    options: TuningOptions | None = None,
+    *,
+    base: ControllerConfig | None = None,
+    **config_fields: Any,
+) -> TuningResult:
+    """Tune both DOF of ``plant`` per the paper; see the module docstring.
+
+    Parameters
+    ----------
+    plant : sysid.PlantModel
+    options : TuningOptions, optional
+        Targets and constraints (defaults: 120 Hz, zeta_c 0.5, damping 0.05, I corner <= 5 Hz).
+    base : ControllerConfig, optional
+        Geometry, limits, rate and delay to keep (its gains are replaced).
+    **config_fields
+        Further :class:`ControllerConfig` fields (``fs_hz``, ``delay_samples``, ``d_m``, ...).
+
+    Returns
+    -------
+    TuningResult
+    """
+    if not isinstance(plant, PlantModel):
+        raise TuningError(f"tune needs a sysid.PlantModel; found {type(plant).__name__}")
+    o = options or TuningOptions()
+    placeholder = DofControllerParams(kp=0.0)
+    cfg = (base or ControllerConfig(tau=placeholder, phi=placeholder)).replace(**config_fields)
+    res = {
+        dof: tune_dof(plant.dof(dof), dof, o, fs_hz=cfg.fs_hz, delay_samples=cfg.delay_samples, method=cfg.discretization)
+        for dof in ("tau", "phi")
+    }
+    cfg = cfg.replace(tau=res["tau"].params, phi=res["phi"].params)
+    steps = res["tau"].steps + res["phi"].steps
+    return TuningResult(config=cfg, steps=steps, tau=res["tau"], phi=res["phi"], options=o)
