@@ -1,0 +1,97 @@
+"""Generic CSV import: units from headers and mappings, converted to SI against known inputs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from logging_io.importers import ColumnMapping, ImportOptions, import_file
+from test_importers_helpers import DEG, FS_HZ, MA, MM, MS, UM, robot_truth, stabilizer_truth, write_text_table
+
+RTOL = 1e-12  # a scale factor and one float rounding
+
+
+def test_header_units_are_converted_to_si(tmp_path):
+    s = stabilizer_truth()
+    path = write_text_table(tmp_path / "rig.csv", {
+        "time [ms]": s["t"] / MS,
+        "x_l [mm]": s["x_l"] / MM,
+        "x_r [µm]": s["x_r"] / UM,
+        "i_des_l (mA)": s["i_des_l"] / MA,
+        "i_des_r [mA]": s["i_des_r"] / MA,
+        "phi_d [deg]": s["phi_d"] / DEG,
+        "counter": s["counter"],
+        "mode": s["mode"],
+    })
+    log = import_file(path)
+    st = log.stabilizer
+    for name in ("x_l", "x_r", "i_des_l", "i_des_r", "phi_d"):
+        np.testing.assert_allclose(st[name].to_numpy(), s[name], rtol=RTOL, atol=0)
+    np.testing.assert_array_equal(st["counter"].to_numpy(), s["counter"].astype(np.uint64))
+    assert st["counter"].dtype == np.uint64 and st["mode"].dtype == np.uint8
+    assert set(st["mode"]) == {2}
+    # time: ms -> s, then integer ns from the first sample
+    np.testing.assert_array_equal(st["log_time_ns"].to_numpy(), np.rint(s["t"] * 1e9).astype(np.int64))
+    assert log.config["fs_hz"] == pytest.approx(FS_HZ, rel=1e-9)
+    assert log.config["source"] == "import" and log.config["mode"] == "ident_open"
+    conv = {c["field"]: c for c in log.config["import"]["unit_conversions"]}
+    assert conv["x_r"]["unit"] == "µm" and conv["x_r"]["factor"] == pytest.approx(1e-6, rel=1e-15)
+    assert conv["t"]["factor"] == pytest.approx(1e-3) and conv["phi_d"]["factor"] == pytest.approx(np.pi / 180)
+    filled = {f["field"]: f["how"] for f in log.config["import"]["filled"]}
+    # measured currents copy the desired ones; setpoint tau_d and excitation are zero
+    assert "copy of i_des_l" in filled["i_meas_l"]
+    np.testing.assert_array_equal(st["i_meas_l"].to_numpy(), st["i_des_l"].to_numpy())
+    assert set(filled) == {"i_meas_l", "i_meas_r", "tau_d", "exc_l", "exc_r"}
+    assert (st[["tau_d", "exc_l", "exc_r"]].to_numpy() == 0).all()
+    assert log.config["import"]["source_file"] == "rig.csv"
+
+
+def test_mapping_strings_and_json_file(tmp_path):
+    s = stabilizer_truth(n=50)
+    path = write_text_table(tmp_path / "daq.csv", {
+        "zeit": s["t"] / MS, "sensL": s["x_l"] / MM, "sensR": s["x_r"] / MM, "extra": s["x_l"],
+    }, sep=";")
+    mapping_file = tmp_path / "map.json"
+    mapping_file.write_text(json.dumps({"x_r": {"column": "sensR", "unit": "mm", "scale": -1}}))
+    mapping = ColumnMapping.load(mapping_file).merged(ColumnMapping.parse(["t=zeit:ms", "x_l=sensL:mm"]))
+    log = import_file(path, mapping=mapping, options=ImportOptions(mode="blocked", start_time_ns=5_000_000_000))
+    st = log.stabilizer
+    np.testing.assert_allclose(st["x_l"].to_numpy(), s["x_l"], rtol=RTOL)
+    np.testing.assert_allclose(st["x_r"].to_numpy(), -s["x_r"], rtol=RTOL)  # scale -1: sensor mounted reversed
+    assert st["log_time_ns"].iloc[0] == 5_000_000_000
+    np.testing.assert_allclose(st["t"].to_numpy(), s["t"], atol=1e-9)
+    assert (st["mode"] == 4).all() and log.config["mode"] == "blocked"
+    assert log.config["start_time_ns"] == 5_000_000_000
+    np.testing.assert_array_equal(st["counter"].to_numpy(), np.arange(50, dtype=np.uint64))
+    assert log.record.unused_columns == ("extra",)
+    assert log.record.info["delimiter"] == ";"
+    assert log.record.mapping["x_r"] == {"column": "sensR", "unit": "mm", "scale": -1.0}
+
+
+def test_decimal_comma(tmp_path):
+    path = tmp_path / "de.csv"
+    path.write_text("t [s];x_l [mm];x_r [mm]\n0,0;1,5;-2,25\n0,0002;1,75;-2,5\n", encoding="utf-8")
+    log = import_file(path, options=ImportOptions(mode="off"), decimal=",")
+    np.testing.assert_allclose(log.stabilizer["x_l"].to_numpy(), [1.5e-3, 1.75e-3], rtol=RTOL)
+    np.testing.assert_allclose(log.stabilizer["x_r"].to_numpy(), [-2.25e-3, -2.5e-3], rtol=RTOL)
+
+
+def test_robot_channel_from_generic_csv(tmp_path):
+    r = robot_truth(n=30)
+    cols = {"time [s]": r["controller_time"]}
+    cols.update({f"q_{k} [deg]": r[f"q_{k}"] / DEG for k in range(6)})
+    cols.update({f"tcp_pose_{k} [mm]": r[f"tcp_pose_{k}"] / MM for k in range(3)})
+    cols.update({f"tcp_pose_{k} [rad]": r[f"tcp_pose_{k}"] for k in range(3, 6)})
+    log = import_file(write_text_table(tmp_path / "robot.csv", cols))
+    assert log.stabilizer is None
+    rb = log.robot
+    for k in range(6):
+        np.testing.assert_allclose(rb[f"q_{k}"].to_numpy(), r[f"q_{k}"], rtol=RTOL)
+        np.testing.assert_allclose(rb[f"tcp_pose_{k}"].to_numpy(), r[f"tcp_pose_{k}"], rtol=RTOL)
+    # controller_time filled from the source time; log time starts at 0
+    np.testing.assert_allclose(rb["controller_time"].to_numpy(), r["controller_time"], rtol=RTOL)
+    assert rb["log_time_ns"].iloc[0] == 0
+    assert log.config["robot_rate_hz"] == pytest.approx(500.0, rel=1e-6)
+    assert log.config["mode"] == "off"
