@@ -1,6 +1,70 @@
 """The ESU log: schema, MCAP writing and fast reading, salvage, checks and importers.
 
-The only package that imports ``mcap``.
+The only package that imports ``mcap``. Write a run with :class:`LogWriter`, read it with
+:func:`read_log` (vectorised; salvages truncated or damaged files), see the checks in
+:attr:`Log.checks`.
 """
 
-__all__: list[str] = []
+from logging_io.checks import PLAUSIBLE_RANGES, ChannelStats, CheckReport, Finding, run_checks
+from logging_io.errors import (
+    LogChannelError,
+    LogDamagedError,
+    LogError,
+    LogFileError,
+    LogFormatError,
+    LogFrameError,
+    LogSalvageWarning,
+    LogSchemaError,
+    LogSizeError,
+)
+from logging_io.log import ChannelInfo, Log
+from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD
+from logging_io.modes import Mode
+from logging_io.reader import read_log
+from logging_io.schema import (
+    ROBOT_STATE,
+    SCHEMA_VERSION,
+    SCHEMAS,
+    STABILIZER,
+    TOPIC_ROBOT,
+    TOPIC_STABILIZER,
+    TOPIC_TRUTH,
+    TRUTH,
+    FieldSpec,
+    MessageSchema,
+)
+from logging_io.writer import LogWriter
+
+__all__ = [
+    "LogWriter",
+    "read_log",
+    "Log",
+    "ChannelInfo",
+    "Mode",
+    "MessageSchema",
+    "FieldSpec",
+    "STABILIZER",
+    "ROBOT_STATE",
+    "TRUTH",
+    "SCHEMAS",
+    "SCHEMA_VERSION",
+    "TOPIC_STABILIZER",
+    "TOPIC_ROBOT",
+    "TOPIC_TRUTH",
+    "CONFIG_RECORD",
+    "TRUTH_RECORD",
+    "CheckReport",
+    "Finding",
+    "ChannelStats",
+    "PLAUSIBLE_RANGES",
+    "run_checks",
+    "LogError",
+    "LogFileError",
+    "LogFormatError",
+    "LogDamagedError",
+    "LogSizeError",
+    "LogSchemaError",
+    "LogChannelError",
+    "LogFrameError",
+    "LogSalvageWarning",
+]

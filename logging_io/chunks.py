@@ -1,0 +1,191 @@
+"""Chunk-level operations of the reader: size guard, decompression, CRC, message indexes, gather.
+
+A chunk's records are decompressed once; the messages of one ESU channel are then pulled out
+with a single fancy index over a structured view of the bytes (``ndarray`` with a record dtype
+and a one-byte stride), so there is no per-message Python work on the fast path.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from logging_io.schema import CDR_HEADER, MessageSchema
+
+__all__ = [
+    "DEFAULT_MAX_CHUNK_BYTES",
+    "ChunkDamage",
+    "ChunkRef",
+    "decompress",
+    "parse_message_indexes",
+    "gather_records",
+    "iter_records",
+]
+
+#: Largest uncompressed chunk accepted [bytes]; ESU chunks are about 1 MiB.
+DEFAULT_MAX_CHUNK_BYTES = 256 * 2**20
+
+_OP_MESSAGE = 0x05
+_OP_MESSAGE_INDEX = 0x07
+_CDR_LE = int.from_bytes(CDR_HEADER, "little")
+_INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
+
+
+class ChunkDamage(Exception):
+    """Internal: a chunk cannot be used (the reader turns this into a finding or an error)."""
+
+
+@dataclass
+class ChunkRef:
+    """What the reader knows about one chunk before decompressing it.
+
+    ``message_index`` maps channel id -> entries (``log_time``, ``offset`` into the uncompressed
+    records), or is ``None`` when the file has no message indexes for the chunk.
+    """
+
+    start_time: int
+    end_time: int
+    uncompressed_size: int
+    uncompressed_crc: int
+    compression: str
+    compressed_size: int
+    file_offset: int
+    data: bytes | None = None
+    message_index: dict[int, np.ndarray] | None = field(default=None)
+
+
+def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
+    """Decompress a chunk's records and check them; returns a ``uint8`` array.
+
+    The declared uncompressed size is checked against ``max_bytes`` *before* anything is
+    allocated, and the decompressor is capped at the declared size.
+
+    Raises
+    ------
+    LogSizeError
+        The declared size exceeds ``max_bytes``.
+    ChunkDamage
+        Unknown compression, decompression failure, size or CRC mismatch.
+    """
+    from logging_io.errors import LogSizeError
+
+    size = ref.uncompressed_size
+    if size > max_bytes:
+        raise LogSizeError(
+            f"chunk at byte {ref.file_offset} declares {size} uncompressed bytes; expected at most "
+            f"{max_bytes} (max_chunk_bytes). The file is damaged, or pass a larger max_chunk_bytes "
+            "if it really has chunks this big."
+        )
+    if ref.compression == "zstd":
+        import zstandard
+
+        try:
+            declared = zstandard.frame_content_size(data)
+            if declared not in (-1, size):
+                raise ChunkDamage(f"zstd frame declares {declared} bytes, chunk header {size}")
+            out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        except zstandard.ZstdError as exc:
+            raise ChunkDamage(f"zstd decompression failed: {exc}") from None
+    elif ref.compression == "lz4":
+        try:
+            import lz4.frame
+        except ImportError:  # pragma: no cover - lz4 is a test extra
+            raise ChunkDamage("lz4-compressed chunk but the lz4 package is not installed (pip install lz4)") from None
+        try:
+            out = lz4.frame.decompress(data)
+        except RuntimeError as exc:
+            raise ChunkDamage(f"lz4 decompression failed: {exc}") from None
+    elif ref.compression == "":
+        out = data
+    else:
+        raise ChunkDamage(f"unknown chunk compression {ref.compression!r} (expected zstd, lz4 or none)")
+    if len(out) != size:
+        raise ChunkDamage(f"decompressed to {len(out)} bytes, chunk header says {size}")
+    if ref.uncompressed_crc and zlib.crc32(out) != ref.uncompressed_crc:
+        raise ChunkDamage("CRC mismatch of the uncompressed records")
+    return np.frombuffer(out, dtype=np.uint8)
+
+
+def parse_message_indexes(block: bytes) -> dict[int, np.ndarray]:
+    """Parse consecutive MessageIndex records (the bytes after a chunk) -> channel id -> entries."""
+    out: dict[int, np.ndarray] = {}
+    pos, end = 0, len(block)
+    while pos + 9 <= end:
+        opcode, length = struct.unpack_from("<BQ", block, pos)
+        if opcode != _OP_MESSAGE_INDEX:
+            break
+        body = pos + 9
+        if body + length > end or length < 6:
+            raise ChunkDamage(f"message index record at +{pos} overruns its block")
+        channel_id, nbytes = struct.unpack_from("<HI", block, body)
+        if nbytes % 16 or 6 + nbytes > length:
+            raise ChunkDamage(f"message index of channel {channel_id} has a bad length {nbytes}")
+        out[channel_id] = np.frombuffer(block, dtype=_INDEX_ENTRY, count=nbytes // 16, offset=body + 6)
+        pos = body + length
+    return out
+
+
+def gather_records(buf: np.ndarray, offsets: np.ndarray, schema: MessageSchema, channel_id: int) -> np.ndarray:
+    """All messages of one channel in a chunk as an array of ``schema.record_dtype``.
+
+    Parameters
+    ----------
+    buf : ndarray of uint8, shape (n_bytes,)
+        Uncompressed chunk records.
+    offsets : ndarray of uint64, shape (n,)
+        Byte offsets of the channel's Message records in ``buf`` (from the message index).
+
+    Raises
+    ------
+    ChunkDamage
+        An offset does not point at a complete Message record of this channel and schema.
+    """
+    rec = schema.record_dtype
+    n = offsets.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=rec)
+    if buf.size < rec.itemsize or int(offsets.max()) > buf.size - rec.itemsize:
+        raise ChunkDamage("message index points past the end of the chunk")
+    # every byte position as the start of a record: a zero-copy, overlapping structured view
+    view = np.ndarray(shape=(buf.size - rec.itemsize + 1,), dtype=rec, buffer=buf, offset=0, strides=(1,))
+    out = view[offsets.astype(np.intp)]
+    ok = (
+        (out["opcode"] == _OP_MESSAGE)
+        & (out["length"] == schema.record_length_field)
+        & (out["channel_id"] == channel_id)
+        & (out["cdr_header"] == _CDR_LE)
+    )
+    if not ok.all():
+        bad = int(np.flatnonzero(~ok)[0])
+        raise ChunkDamage(
+            f"message {bad} of channel {channel_id} is not a {schema.name} record "
+            f"(opcode {out['opcode'][bad]}, length {out['length'][bad]})"
+        )
+    return out
+
+
+def iter_records(buf: bytes) -> Iterator[tuple[int, int, memoryview]]:
+    """Walk the records of an uncompressed chunk (general path, no index needed).
+
+    Yields ``(offset, opcode, body)`` for every record; ``body`` excludes opcode and length.
+
+    Raises
+    ------
+    ChunkDamage
+        A record's length runs past the end of the chunk.
+    """
+    mv = memoryview(buf)
+    pos, end = 0, len(buf)
+    while pos < end:
+        if pos + 9 > end:
+            raise ChunkDamage(f"record header at +{pos} cut off by the end of the chunk")
+        opcode, length = struct.unpack_from("<BQ", buf, pos)
+        body = pos + 9
+        if body + length > end:
+            raise ChunkDamage(f"record at +{pos} (opcode {opcode}) declares {length} bytes, only {end - body} left")
+        yield pos, opcode, mv[body: body + length]
+        pos = body + length

@@ -1,0 +1,374 @@
+"""``read_log``: read an MCAP log into DataFrames, vectorised where the file allows it.
+
+Paths, chosen per file and per chunk:
+
+* indexed (fast): summary -> chunk index -> message indexes -> decompress each chunk once ->
+  one structured gather per ESU channel and chunk. No per-message Python work.
+* linear (salvage): when the summary is missing or unusable (a crashed writer, no indexes), the
+  file is walked record by record (chunks whole); chunks with message indexes are still decoded
+  vectorised, chunks without are walked record by record.
+* general: channels with foreign schemas or encodings come back as raw ``data`` bytes (JSON
+  channels decoded into columns), in file order.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import struct
+import warnings
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from logging_io.checks import Finding, run_checks
+from logging_io.chunks import (
+    DEFAULT_MAX_CHUNK_BYTES,
+    ChunkDamage,
+    ChunkRef,
+    decompress,
+    gather_records,
+    iter_records,
+)
+from logging_io.collect import RawCollector, SchemaCollector
+from logging_io.errors import (
+    LogChannelError,
+    LogDamagedError,
+    LogFileError,
+    LogSalvageWarning,
+    LogSchemaError,
+    LogSizeError,
+)
+from logging_io.log import ChannelInfo, Log
+from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD, check_schema_version, decode_record
+from logging_io.scan import FilePlan, Loss, read_chunk_data, scan_indexed, scan_linear
+from logging_io.schema import (
+    MESSAGE_ENCODING,
+    MESSAGE_HEADER_SIZE,
+    SCHEMA_ENCODING,
+    MessageSchema,
+    schema_for_name,
+)
+
+__all__ = ["read_log"]
+
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+
+
+def _fmt_time(ns: int | None, t0: int) -> str:
+    return "?" if ns is None else f"{(ns - t0) * 1e-9:.3f} s"
+
+
+class _Channels:
+    """Channel id -> how to decode it (ESU schema, or raw), decided once per channel."""
+
+    def __init__(self, plan: FilePlan, wanted: set[str] | None) -> None:
+        self.plan = plan
+        self.wanted = wanted
+        self._kind: dict[int, MessageSchema | str | None] = {}
+
+    def kind(self, cid: int) -> MessageSchema | str | None:
+        """An ESU schema, ``"raw"``, or ``None`` (unknown channel or topic not wanted)."""
+        if cid in self._kind:
+            return self._kind[cid]
+        ch = self.plan.channels.get(cid)
+        if ch is None:
+            return None  # not cached: the channel record may still come (inside a later chunk)
+        if self.wanted is not None and ch.topic not in self.wanted:
+            k: MessageSchema | str | None = None
+        else:
+            sc = self.plan.schemas.get(ch.schema_id)
+            ours = schema_for_name(sc.name) if sc is not None else None
+            if (ours is not None and sc.encoding == SCHEMA_ENCODING and ch.message_encoding == MESSAGE_ENCODING
+                    and bytes(sc.data) == ours.ros2msg.encode()):
+                k = ours
+            else:
+                version = dict(ch.metadata).get("schema_version")
+                if ours is not None and version is not None:
+                    check_schema_version(version, f"channel {ch.topic!r}")
+                k = "raw"
+        self._kind[cid] = k
+        return k
+
+
+def _open(path: str | Path) -> tuple[Any, int]:
+    p = Path(path)
+    try:
+        f = open(p, "rb")
+    except FileNotFoundError:
+        raise LogFileError(f"log file {p} not found; expected the path of an .mcap log") from None
+    except IsADirectoryError:
+        raise LogFileError(f"{p} is a directory; expected the path of an .mcap log file") from None
+    except OSError as exc:
+        raise LogFileError(f"cannot open log file {p}: {exc.strerror}") from None
+    return f, os.fstat(f.fileno()).st_size
+
+
+def _plan(f: Any, size: int, max_chunk_bytes: int) -> FilePlan:
+    damaged_summary: str | None = None
+    try:
+        plan = scan_indexed(f, size)
+    except LogSchemaError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any summary failure: fall back to the linear walk
+        from logging_io.errors import LogFormatError
+
+        if isinstance(exc, LogFormatError):
+            raise
+        plan, damaged_summary = None, f"{type(exc).__name__}: {exc}"
+    if plan is None:
+        plan = scan_linear(f, size, max_record_bytes=max_chunk_bytes + (1 << 20))
+        if damaged_summary:
+            plan.losses.insert(0, Loss("damaged_summary", f"summary unreadable ({damaged_summary}); read linearly", 0, 0))
+    return plan
+
+
+def _wanted_counts(plan: FilePlan, channels: _Channels, lo: int, hi: int) -> dict[int, int]:
+    counts: dict[int, int] = {}
+    for ref in plan.chunks:
+        for cid, entries in (ref.message_index or {}).items():
+            if isinstance(channels.kind(cid), MessageSchema):
+                t = entries["log_time"]
+                counts[cid] = counts.get(cid, 0) + int(np.count_nonzero((t >= lo) & (t < hi)))
+    return counts
+
+
+def _register(plan: FilePlan, opcode: int, body: memoryview) -> None:
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Schema
+
+    stream = ReadDataStream(io.BytesIO(bytes(body)))
+    if opcode == _OP_SCHEMA:
+        rec = Schema.read(stream)
+        plan.schemas.setdefault(rec.id, rec)
+    else:
+        rec = Channel.read(stream)
+        plan.channels.setdefault(rec.id, rec)
+
+
+class _Decoder:
+    """Pull the wanted messages out of chunks and loose messages into collectors."""
+
+    def __init__(self, plan: FilePlan, channels: _Channels, lo: int, hi: int, counts: dict[int, int]) -> None:
+        self.plan, self.channels, self.lo, self.hi = plan, channels, lo, hi
+        self.schema_cols: dict[int, SchemaCollector] = {}
+        self.raw_cols: dict[int, RawCollector] = {}
+        self.counts = counts
+
+    def _schema_collector(self, cid: int, schema: MessageSchema) -> SchemaCollector:
+        if cid not in self.schema_cols:
+            self.schema_cols[cid] = SchemaCollector(schema, self.counts.get(cid, 0))
+        return self.schema_cols[cid]
+
+    def _raw(self, cid: int, log_time: int, publish_time: int, sequence: int, data: bytes) -> None:
+        if not (self.lo <= log_time < self.hi):
+            return
+        if cid not in self.raw_cols:
+            self.raw_cols[cid] = RawCollector(self.plan.channels[cid].message_encoding)
+        self.raw_cols[cid].add(log_time, publish_time, sequence, data)
+
+    def _add_schema(self, cid: int, schema: MessageSchema, buf: np.ndarray, offsets: np.ndarray) -> None:
+        recs = gather_records(buf, np.sort(offsets), schema, cid)
+        t = recs["log_time"]
+        if recs.shape[0] and (t[0] < self.lo or t[-1] >= self.hi or not (t.min() >= self.lo and t.max() < self.hi)):
+            recs = recs[(t >= self.lo) & (t < self.hi)]
+        self._schema_collector(cid, schema).add(recs)
+
+    def chunk(self, buf: np.ndarray, ref: ChunkRef) -> None:
+        """Decode one decompressed chunk; raises ChunkDamage without adding anything."""
+        if ref.message_index is not None:
+            work = []
+            for cid, entries in ref.message_index.items():
+                kind = self.channels.kind(cid)
+                if kind is None:
+                    continue
+                work.append((cid, kind, entries))
+            if all(isinstance(k, MessageSchema) for _, k, _ in work):
+                # validate everything first so a damaged chunk adds nothing
+                pulled = [(cid, k, gather_records(buf, np.sort(e["offset"]), k, cid)) for cid, k, e in work]
+                for cid, k, recs in pulled:
+                    t = recs["log_time"]
+                    if recs.shape[0] and not (t.min() >= self.lo and t.max() < self.hi):
+                        recs = recs[(t >= self.lo) & (t < self.hi)]
+                    self._schema_collector(cid, k).add(recs)
+                return
+        self._walk(buf)
+
+    def _walk(self, buf: np.ndarray) -> None:
+        raw = buf.tobytes()
+        offsets: dict[int, list[int]] = {}
+        raws: list[tuple[int, int, int, int, bytes]] = []
+        for pos, opcode, body in iter_records(raw):
+            if opcode == _OP_MESSAGE:
+                if len(body) < MESSAGE_HEADER_SIZE - 9:
+                    raise ChunkDamage(f"message record at +{pos} shorter than its header")
+                cid, seq, lt, pt = struct.unpack_from("<HIQQ", body, 0)
+                kind = self.channels.kind(cid)
+                if isinstance(kind, MessageSchema):
+                    offsets.setdefault(cid, []).append(pos)
+                elif kind == "raw":
+                    raws.append((cid, lt, pt, seq, bytes(body[22:])))
+            elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
+                try:
+                    _register(self.plan, opcode, body)
+                except Exception as exc:  # noqa: BLE001
+                    raise ChunkDamage(f"unreadable schema/channel record at +{pos}: {exc}") from None
+        pulled = []
+        for cid, offs in offsets.items():
+            kind = self.channels.kind(cid)
+            pulled.append((cid, kind, gather_records(buf, np.asarray(offs, dtype=np.uint64), kind, cid)))
+        for cid, kind, recs in pulled:
+            t = recs["log_time"]
+            self._schema_collector(cid, kind).add(recs[(t >= self.lo) & (t < self.hi)])
+        for r in raws:
+            self._raw(*r)
+
+    def loose(self, msg: Any) -> None:
+        """A message outside any chunk (mcap.records.Message)."""
+        kind = self.channels.kind(msg.channel_id)
+        if isinstance(kind, MessageSchema):
+            rec = struct.pack("<BQHIQQ", _OP_MESSAGE, 22 + len(msg.data), msg.channel_id, msg.sequence,
+                              msg.log_time, msg.publish_time) + bytes(msg.data)
+            buf = np.frombuffer(rec, dtype=np.uint8)
+            try:
+                self._add_schema(msg.channel_id, kind, buf, np.zeros(1, np.uint64))
+            except ChunkDamage:
+                self._raw(msg.channel_id, msg.log_time, msg.publish_time, msg.sequence, msg.data)
+        elif kind == "raw":
+            self._raw(msg.channel_id, msg.log_time, msg.publish_time, msg.sequence, msg.data)
+
+
+def read_log(
+    path: str | Path,
+    topics: Iterable[str] | None = None,
+    start: float | None = None,
+    end: float | None = None,
+    salvage: bool = True,
+    *,
+    max_chunk_bytes: int = DEFAULT_MAX_CHUNK_BYTES,
+) -> Log:
+    """Read an MCAP log into one DataFrame per topic, with metadata and checks.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.mcap`` file.
+    topics : iterable of str, optional
+        Topics to read (default all). A topic the file lacks raises :class:`LogChannelError`.
+    start, end : float, optional
+        Keep messages with ``start <= t < end`` [s since the run's start].
+    salvage : bool
+        True (default): read what is intact of a truncated or damaged file, warn with
+        :class:`LogSalvageWarning` and record the loss in ``Log.checks``. False: raise
+        :class:`LogDamagedError` instead.
+    max_chunk_bytes : int
+        Largest uncompressed chunk accepted [bytes]; a chunk declaring more is refused before
+        anything is allocated (:class:`LogSizeError` with ``salvage=False``, else skipped).
+
+    Returns
+    -------
+    Log
+    """
+    f, size = _open(path)
+    with f:
+        plan = _plan(f, size, max_chunk_bytes)
+        metadata = plan.metadata
+        config = decode_record(CONFIG_RECORD, metadata[CONFIG_RECORD]) if CONFIG_RECORD in metadata else {}
+        if config:
+            check_schema_version(config.get("schema_version"), f"{path}: run config")
+        truth = decode_record(TRUTH_RECORD, metadata[TRUTH_RECORD]) if TRUTH_RECORD in metadata else None
+
+        wanted = None if topics is None else {str(t) for t in ([topics] if isinstance(topics, str) else topics)}
+        channels = _Channels(plan, wanted)
+        starts = [r.start_time for r in plan.chunks if r.uncompressed_size] + [m.log_time for _, m in plan.loose]
+        t0 = int(config["start_time_ns"]) if "start_time_ns" in config else (min(starts) if starts else 0)
+        lo = 0 if start is None else t0 + int(round(start * 1e9))
+        hi = 2**64 if end is None else t0 + int(round(end * 1e9))
+        decoder = _Decoder(plan, channels, lo, hi, _wanted_counts(plan, channels, lo, hi))
+
+        losses = list(plan.losses)
+        items: list[tuple[int, int, Any]] = [(r.file_offset, 0, r) for r in plan.chunks]
+        items += [(off, 1, m) for off, m in plan.loose]
+        for _, is_msg, item in sorted(items, key=lambda x: x[0]):
+            if is_msg:
+                decoder.loose(item)
+                continue
+            ref: ChunkRef = item
+            if ref.message_index is not None and (ref.end_time < lo or ref.start_time >= hi):
+                continue
+            try:
+                buf = decompress(ref, read_chunk_data(f, ref), max_chunk_bytes)
+                decoder.chunk(buf, ref)
+            except (ChunkDamage, LogSizeError) as exc:
+                if isinstance(exc, LogSizeError) and not salvage:
+                    raise
+                losses.append(Loss(
+                    "damaged_chunk",
+                    f"chunk at byte {ref.file_offset} ({ref.compressed_size} bytes, log time "
+                    f"{_fmt_time(ref.start_time, t0)} to {_fmt_time(ref.end_time, t0)}) skipped: {exc}",
+                    ref.file_offset, ref.compressed_size, ref.start_time, ref.end_time,
+                ))
+
+    frames, infos = _frames(plan, decoder, t0)
+    if wanted is not None:
+        missing = sorted(wanted - set(frames))
+        if missing:
+            have = sorted(c.topic for c in plan.channels.values())
+            raise LogChannelError(
+                f"{path}: expected channel(s) {missing}; the log has {have or 'no channels'}. "
+                "Ask for one of these topics."
+            )
+    findings = _loss_findings(path, losses, plan, t0, salvage)
+    checks = run_checks(frames, config, extra=tuple(findings))
+    return Log(path=str(path), topics=frames, config=config, truth=truth, metadata=metadata,
+               checks=checks, channels=infos, start_time_ns=t0)
+
+
+def _frames(plan: FilePlan, decoder: _Decoder, t0: int) -> tuple[dict, dict]:
+    frames: dict[str, Any] = {}
+    infos: dict[str, ChannelInfo] = {}
+    for cid in sorted(set(decoder.schema_cols) | set(decoder.raw_cols) | set(plan.channels)):
+        ch = plan.channels.get(cid)
+        if ch is None or decoder.channels.kind(cid) is None:
+            continue
+        sc = plan.schemas.get(ch.schema_id)
+        if cid in decoder.schema_cols:
+            df, decoded = decoder.schema_cols[cid].frame(t0), True
+        elif cid in decoder.raw_cols:
+            df, decoded = decoder.raw_cols[cid].frame(t0)
+        else:
+            kind = decoder.channels.kind(cid)
+            if isinstance(kind, MessageSchema):
+                df, decoded = SchemaCollector(kind).frame(t0), True
+            else:
+                df, decoded = RawCollector(ch.message_encoding).frame(t0)
+        topic = ch.topic if ch.topic not in frames else f"{ch.topic}#{cid}"
+        frames[topic] = df
+        infos[topic] = ChannelInfo(
+            topic=topic, schema_name=sc.name if sc else "", schema_encoding=sc.encoding if sc else "",
+            message_encoding=ch.message_encoding, message_count=len(df), decoded=decoded,
+        )
+    return frames, infos
+
+
+def _loss_findings(path: Any, losses: list[Loss], plan: FilePlan, t0: int, salvage: bool) -> list[Finding]:
+    findings = []
+    last_good = max((r.end_time for r in plan.chunks), default=None)
+    for loss in losses:
+        if loss.kind == "truncated":
+            msg = (f"{path}: truncated or damaged at byte {loss.file_offset} of {plan.file_size}: "
+                   f"{loss.lost_bytes} bytes ({loss.lost_bytes / max(plan.file_size, 1):.1%}) after the last "
+                   f"complete chunk lost; data read up to log time {_fmt_time(last_good, t0)}. ({loss.message})")
+        elif loss.kind == "damaged_chunk":
+            msg = f"{path}: damaged chunk: {loss.message}"
+        else:
+            msg = f"{path}: {loss.message}"
+        severity = "info" if loss.kind == "damaged_tail" else ("warning" if loss.kind == "damaged_summary" else "error")
+        if not salvage and severity == "error":
+            raise LogDamagedError(msg + " Pass salvage=True to read what is intact.")
+        if severity != "info":
+            warnings.warn(msg, LogSalvageWarning, stacklevel=3)
+        t_s = None if loss.start_time is None else (loss.start_time - t0) * 1e-9
+        findings.append(Finding("salvage", "", severity, msg, loss.lost_bytes, t_s))
+    return findings

@@ -1,0 +1,252 @@
+"""Find the records of an MCAP file: through its summary (indexed) or by a linear record scan.
+
+The result, a :class:`FilePlan`, lists schemas, channels, metadata, chunks (with their message
+indexes when present) and messages outside chunks, plus what was lost where when the file is
+truncated or damaged. Decoding messages is the reader's job.
+"""
+
+from __future__ import annotations
+
+import io
+import struct
+from dataclasses import dataclass, field
+from typing import Any, BinaryIO
+
+from logging_io.chunks import ChunkDamage, ChunkRef, parse_message_indexes
+
+__all__ = ["Loss", "FilePlan", "scan_indexed", "scan_linear", "read_chunk_data"]
+
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+@dataclass
+class Loss:
+    """Data the scan could not use: where (file bytes) and, when known, which log times."""
+
+    kind: str  # "truncated", "damaged_chunk", "damaged_summary", "damaged_tail"
+    message: str
+    file_offset: int
+    lost_bytes: int
+    start_time: int | None = None
+    end_time: int | None = None
+
+
+@dataclass
+class FilePlan:
+    """Records of one MCAP file, located but not decoded."""
+
+    file_size: int
+    indexed: bool
+    profile: str = ""
+    library: str = ""
+    schemas: dict[int, Any] = field(default_factory=dict)  # id -> mcap.records.Schema
+    channels: dict[int, Any] = field(default_factory=dict)  # id -> mcap.records.Channel
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    chunks: list[ChunkRef] = field(default_factory=list)
+    #: messages outside chunks: (file offset, mcap.records.Message)
+    loose: list[tuple[int, Any]] = field(default_factory=list)
+    losses: list[Loss] = field(default_factory=list)
+    message_count: int | None = None
+
+
+def _check_magic(f: BinaryIO, size: int) -> None:
+    from logging_io.errors import LogFormatError
+
+    f.seek(0)
+    head = f.read(8)
+    if head != _MAGIC:
+        raise LogFormatError(
+            f"expected an MCAP file (magic {_MAGIC!r}); found {head!r} at the start. "
+            "Pass an .mcap log, or import other formats with `esu convert`."
+        )
+
+
+def read_chunk_data(f: BinaryIO, ref: ChunkRef) -> bytes:
+    """The compressed records of an indexed chunk, after checking its record header.
+
+    Raises
+    ------
+    ChunkDamage
+        The chunk record at the indexed offset does not match its chunk index.
+    """
+    if ref.data is not None:
+        return ref.data
+    f.seek(ref.file_offset)
+    head = f.read(9 + 8 + 8 + 8 + 4 + 4)
+    if len(head) < 41:
+        raise ChunkDamage("chunk record cut off")
+    opcode, _length, t0, t1, usize, crc, clen = struct.unpack("<BQQQQII", head)
+    if opcode != 0x06 or (t0, t1, usize, crc) != (ref.start_time, ref.end_time, ref.uncompressed_size, ref.uncompressed_crc) or clen > 64:
+        raise ChunkDamage("chunk record header does not match the chunk index")
+    comp = f.read(clen).decode("utf-8", "replace")
+    (rlen,) = struct.unpack("<Q", f.read(8))
+    if comp != ref.compression or rlen != ref.compressed_size:
+        raise ChunkDamage("chunk record header does not match the chunk index")
+    data = f.read(rlen)
+    if len(data) != rlen:
+        raise ChunkDamage("chunk records cut off by the end of the file")
+    return data
+
+
+def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
+    """Plan from the summary; ``None`` when the file has no usable summary and chunk indexes.
+
+    Usable means: a summary with channels and chunk indexes, message indexes for every chunk,
+    and a Statistics record whose message count equals the message-index entries (so no
+    message hides outside the chunks).
+    """
+    from mcap.reader import SeekingReader
+
+    _check_magic(f, size)
+    f.seek(0)
+    reader = SeekingReader(f, validate_crcs=False)
+    summary = reader.get_summary()
+    if summary is None or not summary.chunk_indexes or summary.statistics is None or not summary.channels:
+        return None
+    plan = FilePlan(file_size=size, indexed=True)
+    plan.schemas = dict(summary.schemas)
+    plan.channels = dict(summary.channels)
+    total = 0
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        if not ci.message_index_offsets:
+            return None
+        f.seek(ci.chunk_start_offset + ci.chunk_length)
+        block = f.read(ci.message_index_length)
+        index = parse_message_indexes(block)
+        if set(index) != set(ci.message_index_offsets):
+            return None
+        total += sum(v.shape[0] for v in index.values())
+        plan.chunks.append(
+            ChunkRef(
+                start_time=ci.message_start_time,
+                end_time=ci.message_end_time,
+                uncompressed_size=ci.uncompressed_size,
+                uncompressed_crc=_chunk_crc(f, ci),
+                compression=ci.compression,
+                compressed_size=ci.compressed_size,
+                file_offset=ci.chunk_start_offset,
+                message_index=index,
+            )
+        )
+    if total != summary.statistics.message_count:
+        return None
+    plan.message_count = total
+    for mi in summary.metadata_indexes:
+        f.seek(mi.offset)
+        rec = _read_metadata_record(f.read(mi.length))
+        if rec is not None:
+            plan.metadata[rec.name] = dict(rec.metadata)
+    f.seek(8)
+    header = _read_header(f)
+    if header is not None:
+        plan.profile, plan.library = header.profile, header.library
+    return plan
+
+
+def _chunk_crc(f: BinaryIO, ci: Any) -> int:
+    # the chunk index does not carry the CRC; it sits at a fixed place in the chunk record
+    f.seek(ci.chunk_start_offset + 9 + 24)
+    raw = f.read(4)
+    return struct.unpack("<I", raw)[0] if len(raw) == 4 else 0
+
+
+def _stream(raw: bytes) -> Any:
+    from mcap.data_stream import ReadDataStream
+
+    return ReadDataStream(io.BytesIO(raw))
+
+
+def _read_metadata_record(raw: bytes) -> Any:
+    from mcap.records import Metadata
+
+    if len(raw) < 9 or raw[0] != 0x0C:
+        return None
+    return Metadata.read(_stream(raw[9:]))
+
+
+def _read_header(f: BinaryIO) -> Any:
+    from mcap.records import Header
+
+    head = f.read(9)
+    if len(head) < 9 or head[0] != 0x01:
+        return None
+    (length,) = struct.unpack_from("<Q", head, 1)
+    return Header.read(_stream(f.read(min(length, 1 << 16))))
+
+
+def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
+    """Plan by reading the file record by record (no summary needed).
+
+    Stops at the footer, or at the first record that cannot be read (truncation, broken
+    structure), recording the loss from there to the end of the file.
+    """
+    from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+
+    _check_magic(f, size)
+    f.seek(0)
+    plan = FilePlan(file_size=size, indexed=False)
+    reader = StreamReader(f, skip_magic=False, emit_chunks=True, record_size_limit=max_record_bytes)
+    good_end = 8
+    last: ChunkRef | None = None
+    done = False
+    try:
+        for rec in reader.records:
+            start = good_end
+            good_end = f.tell()
+            if isinstance(rec, Chunk):
+                last = ChunkRef(
+                    start_time=rec.message_start_time,
+                    end_time=rec.message_end_time,
+                    uncompressed_size=rec.uncompressed_size,
+                    uncompressed_crc=rec.uncompressed_crc,
+                    compression=rec.compression,
+                    compressed_size=len(rec.data),
+                    file_offset=start,
+                    data=rec.data,
+                )
+                plan.chunks.append(last)
+            elif isinstance(rec, MessageIndex):
+                if last is not None:
+                    import numpy as np
+
+                    if last.message_index is None:
+                        last.message_index = {}
+                    last.message_index[rec.channel_id] = np.array(
+                        rec.records, dtype=[("log_time", "<u8"), ("offset", "<u8")]
+                    ).reshape(-1)
+            elif isinstance(rec, Schema):
+                plan.schemas.setdefault(rec.id, rec)
+            elif isinstance(rec, Channel):
+                plan.channels.setdefault(rec.id, rec)
+            elif isinstance(rec, Message):
+                plan.loose.append((start, rec))
+            elif isinstance(rec, Metadata):
+                plan.metadata[rec.name] = dict(rec.metadata)
+            elif isinstance(rec, Header):
+                plan.profile, plan.library = rec.profile, rec.library
+            elif isinstance(rec, Footer):
+                done = True
+            # any record after a chunk other than its message indexes closes that chunk
+            if not isinstance(rec, (Chunk, MessageIndex)):
+                last = None
+    except Exception as exc:  # noqa: BLE001 - any failure of the record walk is a truncation/damage point
+        reason = type(exc).__name__ + (f": {exc}" if str(exc) else "")
+        if done:  # footer read, only the closing magic is bad: no data lost
+            plan.losses.append(Loss("damaged_tail", f"bad closing magic after the footer ({reason})", good_end, size - good_end))
+            return plan
+        if plan.chunks and plan.chunks[-1] is last and last is not None:
+            # the message indexes of the last chunk may be incomplete: walk its records instead
+            last.message_index = None
+        plan.losses.append(
+            Loss(
+                kind="truncated",
+                message=f"file ends or breaks at byte {good_end} of {size} ({reason})",
+                file_offset=good_end,
+                lost_bytes=size - good_end,
+            )
+        )
+        done = True
+    if not done:  # pragma: no cover - the reader stops only at the footer or by raising
+        plan.losses.append(Loss("truncated", f"no footer after byte {good_end}", good_end, size - good_end))
+    return plan
