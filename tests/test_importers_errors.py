@@ -61,12 +61,12 @@ def test_unknown_unit(tmp_path):
 
 def test_unit_of_the_wrong_quantity(tmp_path):
     path = _csv(tmp_path, "t [s],x_l [mA],x_r [mm]\n0,1,2\n0.001,1,2\n")
-    _raises(UnknownUnitError, ValueError, "expects a length unit", "a current unit", call=lambda: import_file(path, options=OK))
+    _raises(UnknownUnitError, ValueError, "expects a unit of length", "a unit of current", call=lambda: import_file(path, options=OK))
 
 
 def test_missing_unit_asks_for_it(tmp_path):
     path = _csv(tmp_path, "t [s],x_l,x_r [mm]\n0,1,2\n0.001,1,2\n")
-    _raises(UnknownUnitError, ValueError, "needs a length unit", "x_l=x_l:m", call=lambda: import_file(path, options=OK))
+    _raises(UnknownUnitError, ValueError, "needs a unit of length", "x_l=x_l:m", call=lambda: import_file(path, options=OK))
 
 
 def test_non_numeric_cell_names_the_file_line(tmp_path):

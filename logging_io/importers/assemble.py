@@ -14,7 +14,6 @@ The steps, in order:
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -253,11 +252,16 @@ def _fill_stabilizer(
             fill(fld, np.zeros(n), how)
 
 
+def _measured_rate_hz(t: np.ndarray) -> float:
+    """``1 / median(diff(t))`` [Hz], to 9 significant digits (a time column is no more precise)."""
+    return float(f"{1.0 / float(np.median(np.diff(t))):.9g}")
+
+
 def _fs_hz(
     table: SourceTable, options: ImportOptions, times: Mapping[str, np.ndarray], notes: list[str]
 ) -> float:
     channel = STABILIZER if STABILIZER in times else ROBOT
-    measured = 1.0 / float(np.median(np.diff(times[channel])))
+    measured = _measured_rate_hz(times[channel])
     if options.fs_hz is not None:
         fs = options.fs_hz
     elif table.fs_hz_hint is not None and channel == STABILIZER:
@@ -372,5 +376,5 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
         "import": record.to_dict(),
     }
     if ROBOT in frames:
-        config["robot_rate_hz"] = 1.0 / float(np.median(np.diff(times[ROBOT])))
+        config["robot_rate_hz"] = _measured_rate_hz(times[ROBOT])
     return ImportedLog(frames.get(STABILIZER), frames.get(ROBOT), config, record)

@@ -77,7 +77,7 @@ def si_factor(unit: str | None, quantity: str, *, field: str, source: str) -> fl
         if "" in table:
             return 1.0
         raise UnknownUnitError(
-            f"field {field!r} (from {source!r}) needs a {quantity} unit, e.g. "
+            f"field {field!r} (from {source!r}) needs a unit of {quantity}, e.g. "
             f"{', '.join(repr(u) for u in table)}; the source gives none. Give it in the mapping "
             f"(`{field}={source}:{next(iter(table))}`) or, for CSV, in the header (`{source} [unit]`)"
         )
@@ -85,9 +85,9 @@ def si_factor(unit: str | None, quantity: str, *, field: str, source: str) -> fl
     if norm in table:
         return table[norm]
     other = [q for q, units in UNITS.items() if norm in units]
-    found = f"{unit!r} (a {other[0]} unit)" if other else f"the unknown unit {unit!r}"
+    found = f"{unit!r} (a unit of {other[0]})" if other else f"the unknown unit {unit!r}"
     raise UnknownUnitError(
-        f"field {field!r} (from {source!r}) expects a {quantity} unit "
+        f"field {field!r} (from {source!r}) expects a unit of {quantity} "
         f"({', '.join(repr(u) for u in table)}); found {found}. Fix the mapping or the file's unit"
     )
 
