@@ -29,17 +29,17 @@ from controller.matrices import DOFS, StabilizerMatrices, stabilizer_matrices
 __all__ = ["StabilizerState", "StepOutput", "initial_state", "stabilizer_step", "Stabilizer"]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True)
 class StabilizerState:
-    """The stabilizer's whole state between two samples.
+    """The stabilizer's whole state between two samples (immutable; plain floats).
 
     Attributes
     ----------
-    x : ndarray, shape (2, 3)
-        Controller states per DOF ``[x_i (N or N m), eta, eta'/omega_c]``.
-    delay : ndarray, shape (delay_samples, 2)
-        Actuator forces [N] waiting to be output, oldest first.
-    p : ndarray, shape (2,)
+    x : tuple of 2 tuples of 3 floats
+        Controller states per DOF (tau, phi): ``(x_i [N or N m], eta, eta'/omega_c)``.
+    delay : tuple of ``delay_samples`` pairs
+        Actuator forces ``(F_l, F_r)`` [N] waiting to be output, oldest first.
+    p : tuple of 2 floats
         Thermal monitor: running mean of ``F^2`` [N^2] per actuator.
     alpha : float
         Output scale in [0, 1] (1 = fully enabled).
@@ -48,13 +48,17 @@ class StabilizerState:
         Samples so far with any actuator saturated / any monitor above ``f_rms_n``.
     """
 
-    x: np.ndarray
-    delay: np.ndarray
-    p: np.ndarray
+    x: tuple[tuple[float, ...], tuple[float, ...]]
+    delay: tuple[tuple[float, float], ...]
+    p: tuple[float, float]
     alpha: float
     enabled: bool
     n_saturated: int = 0
     n_overload: int = 0
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(x (2, 3), delay (n, 2), p (2,))`` as new float arrays."""
+        return np.array(self.x, dtype=float), np.array(self.delay, dtype=float).reshape(-1, 2), np.array(self.p)
 
 
 @dataclass(frozen=True)
@@ -74,19 +78,27 @@ class StepOutput:
 
 def initial_state(m: StabilizerMatrices, *, enabled: bool = True) -> StabilizerState:
     """The rest state: zero filters, empty delay line, cold actuators."""
+    nk = m.A.shape[1]
     return StabilizerState(
-        x=np.zeros((2, 3)),
-        delay=np.zeros((m.delay_samples, 2)),
-        p=np.zeros(2),
+        x=((0.0,) * nk, (0.0,) * nk),
+        delay=((0.0, 0.0),) * m.delay_samples,
+        p=(0.0, 0.0),
         alpha=1.0 if enabled else 0.0,
         enabled=enabled,
     )
 
 
+def _dot(row, vec) -> float:
+    acc = 0.0
+    for a, b in zip(row, vec):
+        acc += a * b
+    return acc
+
+
 def stabilizer_step(
     m: StabilizerMatrices, s: StabilizerState, x_l: float, x_r: float, tau_d: float = 0.0, phi_d: float = 0.0
 ) -> tuple[StabilizerState, StepOutput]:
-    """Advance the stabilizer by one sample (pure: returns a new state, ``s`` is untouched).
+    """Advance the stabilizer by one sample (pure: returns a new state; see the module docstring).
 
     Parameters
     ----------
@@ -97,51 +109,57 @@ def stabilizer_step(
     tau_d, phi_d : float
         Setpoints [m], [rad].
     """
+    A, B, C, D, Phi, Al, Ai = m.py_lists()
     ii = m.integrator_state
-    y = m.sensor @ np.array([x_l, x_r], dtype=float)  # eq. 2
-    r = np.array([tau_d, phi_d], dtype=float)
-    e = r - y
-    u = np.array([m.C[j] @ s.x[j] + m.D[j, 0] * r[j] + m.D[j, 1] * y[j] for j in range(2)])
-    f_cmd = m.alloc @ u
-    over_prev = s.p > m.f_rms_n**2
-    lim = np.where(over_prev & m.thermal_limit, m.f_rms_n, m.f_peak_n)
-    f_sat = np.clip(f_cmd, -lim, lim)
-    sat = f_sat != f_cmd
-    u_sat = m.alloc_inv @ f_sat
-    x_new = np.array([m.A[j] @ s.x[j] + m.B[j] @ np.array([r[j], y[j]]) for j in range(2)])
-    if sat.any():
+    x_l, x_r = float(x_l), float(x_r)
+    y = (Phi[0][0] * x_l + Phi[0][1] * x_r, Phi[1][0] * x_l + Phi[1][1] * x_r)  # eq. 2
+    r = (float(tau_d), float(phi_d))
+    e = (r[0] - y[0], r[1] - y[1])
+    u = [_dot(C[j], s.x[j]) + D[j][0] * r[j] + D[j][1] * y[j] for j in range(2)]
+    f_cmd = [Al[i][0] * u[0] + Al[i][1] * u[1] for i in range(2)]
+    f2 = m.f_rms_n * m.f_rms_n
+    lim = [m.f_rms_n if (m.thermal_limit and s.p[i] > f2) else m.f_peak_n for i in range(2)]
+    f_sat = [min(max(f_cmd[i], -lim[i]), lim[i]) for i in range(2)]
+    sat = (f_sat[0] != f_cmd[0], f_sat[1] != f_cmd[1])
+    u_sat = [Ai[j][0] * f_sat[0] + Ai[j][1] * f_sat[1] for j in range(2)]
+    x_new = [
+        [_dot(A[j][i], s.x[j]) + (B[j][i][0] * r[j] + B[j][i][1] * y[j]) for i in range(len(s.x[j]))]
+        for j in range(2)
+    ]
+    if sat[0] or sat[1]:
         for j in range(2):
             # conditional integration: freeze when the integrator would push further into the limit
             if (u[j] - u_sat[j]) * e[j] > 0.0:
-                x_new[j, ii] = s.x[j, ii]
+                x_new[j][ii] = s.x[j][ii]
     alpha = min(1.0, s.alpha + m.ramp_step) if s.enabled else max(0.0, s.alpha - m.ramp_step)
     if alpha == 0.0:
-        x_new[:, ii] = 0.0
-    f_out = alpha * f_sat
-    p = m.thermal_a * s.p + (1.0 - m.thermal_a) * f_out**2
-    over = p > m.f_rms_n**2
+        x_new[0][ii] = 0.0
+        x_new[1][ii] = 0.0
+    f_out = (alpha * f_sat[0], alpha * f_sat[1])
+    a = m.thermal_a
+    p = (a * s.p[0] + (1.0 - a) * f_out[0] * f_out[0], a * s.p[1] + (1.0 - a) * f_out[1] * f_out[1])
+    over = (p[0] > f2, p[1] > f2)
     if m.delay_samples:
         out = s.delay[0]
-        delay = np.vstack([s.delay[1:], f_out[None, :]])
+        delay = s.delay[1:] + (f_out,)
     else:
         out = f_out
         delay = s.delay
-    i_des = out / m.kf
     new = StabilizerState(
-        x=x_new,
+        x=(tuple(x_new[0]), tuple(x_new[1])),
         delay=delay,
         p=p,
         alpha=alpha,
         enabled=s.enabled,
-        n_saturated=s.n_saturated + int(bool(sat.any()) and alpha > 0.0),
-        n_overload=s.n_overload + int(bool(over.any())),
+        n_saturated=s.n_saturated + int((sat[0] or sat[1]) and alpha > 0.0),
+        n_overload=s.n_overload + int(over[0] or over[1]),
     )
     step = StepOutput(
-        i_des=(float(i_des[0]), float(i_des[1])),
-        force_n=(float(out[0]), float(out[1])),
-        force_cmd_n=(float(f_cmd[0]), float(f_cmd[1])),
-        saturated=(bool(sat[0]), bool(sat[1])),
-        overload=(bool(over[0]), bool(over[1])),
+        i_des=(out[0] / m.kf[0], out[1] / m.kf[1]),
+        force_n=(out[0], out[1]),
+        force_cmd_n=(f_cmd[0], f_cmd[1]),
+        saturated=sat,
+        overload=over,
     )
     return new, step
 

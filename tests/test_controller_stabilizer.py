@@ -1,0 +1,144 @@
+"""The Stabilizer's nonlinear parts against closed forms, and the compiled matrix loop against the step function."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controller import ControllerConfig, DofControllerParams, Stabilizer, initial_state, stabilizer_step
+from controller.kernel import run_stabilizer
+
+TAU = DofControllerParams(kp=1.127e5, ki=3.54e6, g=4.73e10, omega_c=754.0, zeta_c=0.5)
+PHI = DofControllerParams(kp=112.7, ki=3540.0, g=4.73e7, omega_c=754.0, zeta_c=0.5)
+
+
+def _p_only(kp=1000.0, **kw):
+    return ControllerConfig(tau=DofControllerParams(kp=kp), phi=DofControllerParams(kp=1.0), delay_samples=0, **kw)
+
+
+def test_step_is_pure():
+    st = Stabilizer(ControllerConfig(tau=TAU, phi=PHI))
+    s0 = st.state
+    s1, out1 = stabilizer_step(st.matrices, s0, 1e-5, -2e-5)
+    s1b, out1b = stabilizer_step(st.matrices, s0, 1e-5, -2e-5)
+    assert s0 == initial_state(st.matrices) and s1 == s1b and out1 == out1b
+
+
+def test_saturation_per_actuator_at_peak_force():
+    st = Stabilizer(_p_only(kp=1e6))
+    st.step(-1e-3, -1e-3)  # tau = -1 mm: 1000 N commanded, 500 N per actuator
+    assert st.last.force_cmd_n == pytest.approx((500.0, 500.0))
+    assert st.last.force_n == (35.0, 35.0) and st.last.saturated == (True, True)
+    assert st.last.i_des == pytest.approx((3.5, 3.5))
+
+
+def test_anti_windup_freezes_integrator_and_avoids_overshoot():
+    ki = 1e5
+    cfg = ControllerConfig(tau=DofControllerParams(kp=1e5, ki=ki), phi=DofControllerParams(kp=1.0), delay_samples=0)
+    big = cfg.replace(f_peak_n=1e9, f_rms_n=1e9)
+    e = 1e-3  # tau = -1 mm -> kp e = 100 N > 2 x 35 N
+    n = 200
+    st, free = Stabilizer(cfg), Stabilizer(big)
+    for _ in range(n):
+        st.step(-e, -e)
+        free.step(-e, -e)
+    # unsaturated: exact ZOH integrator x_i = ki T e n; saturated: frozen at zero
+    assert free.state.x[0][0] == pytest.approx(ki * e * n / 5000.0, rel=1e-12)
+    assert st.state.x[0][0] == 0.0
+    assert st.state.n_saturated == n
+    # error removed: the clamped controller is back inside the limits at once (no wound-up integrator)
+    i_l, _ = st.step(0.0, 0.0)
+    assert i_l == 0.0
+
+
+def test_thermal_monitor_matches_first_order_closed_form():
+    tau_th = 0.01
+    cfg = _p_only(kp=1e5, thermal_time_constant_s=tau_th)
+    F = 30.0  # per actuator, below the 35 N peak, above the 20 N continuous force
+    x = -2 * F / 1e5  # tau = x -> u_tau = 2F
+    st = Stabilizer(cfg)
+    a = math.exp(-cfg.dt / tau_th)
+    k_star = math.ceil(math.log(1 - 20.0**2 / F**2) / math.log(a))  # first k with F^2 (1 - a^k) > 20^2
+    flags = []
+    for k in range(1, 200):
+        st.step(x, x)
+        assert st.state.p[0] == pytest.approx(F**2 * (1 - a**k), rel=1e-10)
+        flags.append(st.last.overload[0])
+    assert flags.index(True) + 1 == k_star
+    assert st.last.force_n[0] == pytest.approx(F)  # "flag" only: force unchanged
+
+
+def test_thermal_limit_caps_force_at_continuous_rating():
+    st = Stabilizer(_p_only(kp=1e5, thermal_time_constant_s=0.01, thermal_action="limit"))
+    x = -2 * 30.0 / 1e5
+    forces = [st.step(x, x) and st.last.force_n[0] for _ in range(400)]
+    assert max(forces) == pytest.approx(30.0)
+    assert forces[-1] == pytest.approx(20.0)  # limited once the monitor reads overload
+    assert st.state.p[0] < 30.0**2
+
+
+def test_bumpless_enable_and_disable_ramp_linearly():
+    cfg = _p_only(kp=1000.0, ramp_time_s=0.002)  # 10 samples
+    st = Stabilizer(cfg, enabled=False)
+    x = 1e-4
+    i0 = -1000.0 * x / 2 / 10.0  # steady current per actuator when fully on
+    assert st.step(x, x) == (0.0, 0.0)
+    st.enable()
+    on = [st.step(x, x)[0] for _ in range(15)]
+    np.testing.assert_allclose(on, [min(1.0, (k + 1) / 10) * i0 for k in range(15)], rtol=1e-12)
+    st.disable()
+    off = [st.step(x, x)[0] for _ in range(15)]
+    np.testing.assert_allclose(off, [max(0.0, 1 - (k + 1) / 10) * i0 for k in range(15)], rtol=1e-12, atol=1e-15)
+    assert max(np.abs(np.diff([0.0] + on + off))) <= abs(i0) / 10 * (1 + 1e-12)
+
+
+def test_disabled_clears_integrator():
+    cfg = ControllerConfig(tau=TAU, phi=PHI, ramp_time_s=0.0)
+    st = Stabilizer(cfg)
+    for _ in range(10):
+        st.step(1e-6, 1e-6)
+    assert st.state.x[0][0] != 0.0
+    st.disable()
+    st.step(1e-6, 1e-6)
+    assert st.state.x[0][0] == 0.0 and st.state.x[1][0] == 0.0
+
+
+def test_compiled_matrix_loop_equals_step_function():
+    """Saturation, anti-windup, thermal limit, 2-sample delay and an off period: identical outputs."""
+    cfg = ControllerConfig(tau=TAU, phi=PHI, thermal_action="limit", thermal_time_constant_s=0.01, delay_samples=2)
+    st = Stabilizer(cfg)
+    rng = np.random.default_rng(0)
+    N = 3000
+    x = np.cumsum(rng.normal(size=(N, 2)), axis=0) * 2e-6
+    tau_d = np.where(np.arange(N) > 2000, 5e-6, 0.0)
+    en = np.ones(N, dtype=np.uint8)
+    en[1000:1500] = 0
+    ref = np.zeros((N, 2))
+    for k in range(N):
+        if en[k] and not st.enabled:
+            st.enable()
+        elif not en[k] and st.enabled:
+            st.disable()
+        ref[k] = st.step(x[k, 0], x[k, 1], tau_d[k], 0.0)
+    s2, i2, sat, over = run_stabilizer(st.matrices, initial_state(st.matrices), x[:, 0], x[:, 1], tau_d, 0.0, en)
+    assert sat.sum() > 100 and over.sum() > 100  # the nonlinear paths were exercised
+    np.testing.assert_allclose(i2, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    assert s2.n_saturated == st.state.n_saturated and s2.n_overload == st.state.n_overload
+    np.testing.assert_allclose(np.array(s2.x), np.array(st.state.x), rtol=1e-12, atol=1e-15)
+
+
+def test_combined_matrices_equal_linear_step():
+    """The 6-state linear model [x_l, x_r, tau_d, phi_d] -> [F_l, F_r] reproduces the unsaturated step."""
+    cfg = ControllerConfig(tau=TAU, phi=PHI, delay_samples=0, f_peak_n=1e9, f_rms_n=1e9)
+    st = Stabilizer(cfg)
+    ss = st.matrices.combined()
+    rng = np.random.default_rng(3)
+    w = rng.normal(size=(200, 4)) * np.array([1e-5, 1e-5, 1e-6, 1e-5])
+    xs = np.zeros(6)
+    for k in range(200):
+        f_ref = ss.C @ xs + ss.D @ w[k]
+        xs = ss.A @ xs + ss.B @ w[k]
+        st.step(*w[k])
+        np.testing.assert_allclose(st.last.force_n, f_ref, rtol=1e-10, atol=1e-12)
