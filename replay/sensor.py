@@ -164,3 +164,20 @@ def estimate_quantization(x: np.ndarray) -> float:
         return 0.0
     frac = np.abs(u / q - np.round(u / q))
     return q if float(frac.max()) < 0.01 else 0.0
+
+
+def noise_floor_std(x: np.ndarray, fs_hz: float, band: tuple[float, float] = (0.6, 0.95)) -> float:
+    """Standard deviation of white noise from the PSD floor of a record [m].
+
+    The median Welch PSD over ``band`` (fractions of the Nyquist frequency, where the tool's motion
+    has rolled off) is the white level ``S = 2 sigma^2 / fs`` (one-sided), so ``sigma = sqrt(S fs / 2)``.
+    """
+    import scipy.signal as sig
+
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size < 256:
+        raise ReplayDataError(f"a record of shape (n,) with n >= 256 expected for the noise floor; found {x.shape}")
+    f, p = sig.welch(x - x.mean(), fs=fs_hz, nperseg=min(4096, x.size))
+    nyq = fs_hz / 2.0
+    sel = (f >= band[0] * nyq) & (f <= band[1] * nyq)
+    return float(math.sqrt(np.median(p[sel]) * fs_hz / 2.0))

@@ -1,0 +1,223 @@
+"""The disturbance a replay needs: the open-loop tool motion ``w = T d`` per DOF (see
+:mod:`replay.plant`), taken from a logged run.
+
+* Reference run (springs blocked, mode ``blocked``): the sensors read the robot motion ``d`` at the
+  tool plus noise; a fixed-gain Kalman smoother (:mod:`replay.kalman`) removes the noise and
+  runs ``d`` through ``T``.
+* Stabilized run (or any run with free springs): the sensors read ``y = P u + w + n`` with ``u``
+  from the measured currents; ``P u`` is removed and the smoother estimates ``w`` (and ``d``) with
+  the robot motion as an unknown white-jerk input. Any operating log can then be replayed under
+  another controller.
+
+The sensor noise is estimated on the way: a first level from the PSD floor, then level and AR
+spectrum from the smoother's residuals (the innovations), and the process noise ``q`` of the
+robot-motion model by maximum likelihood of the innovations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from replay.errors import ReplayDataError
+from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state
+from replay.loop import simulate_linear
+from replay.sensor import SensorModel, ar_fit, estimate_quantization, noise_floor_std
+from sysid.model import PlantModel
+
+__all__ = ["Disturbance", "extract_disturbance", "disturbance_from_log", "run_geometry"]
+
+#: unit mode numbers (docs/interfaces.md)
+MODE_BLOCKED = 4
+
+
+@dataclass(frozen=True, eq=False)
+class Disturbance:
+    """Open-loop tool motion of a logged run, ready to replay.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time since the run's start [s].
+    w : ndarray, shape (N, 2)
+        Open-loop tool motion ``[tau, phi]`` [m, rad].
+    d : ndarray, shape (N, 2)
+        Estimated robot motion at the tool ``[tau, phi]`` [m, rad].
+    fs_hz : float
+    blocked : bool
+        Taken from a reference run (springs blocked).
+    sensor : SensorModel
+        The sensor model estimated from this run.
+    q : tuple of float
+        Fitted white-jerk intensities per DOF [µm^2, µrad^2 per sample].
+    source : str
+        Name of the run it came from (for reports).
+    """
+
+    t: np.ndarray
+    w: np.ndarray
+    d: np.ndarray
+    fs_hz: float
+    blocked: bool
+    sensor: SensorModel
+    q: tuple[float, float]
+    source: str = ""
+
+
+def _dof_noise_var(sigma: float, d_m: float) -> tuple[float, float]:
+    # independent sensors: var(tau) = sigma^2 / 2, var(phi) = 2 sigma^2 / d^2
+    return sigma**2 / 2.0, 2.0 * sigma**2 / d_m**2
+
+
+def extract_disturbance(
+    x: np.ndarray,
+    fs_hz: float,
+    model: PlantModel,
+    *,
+    d_m: float,
+    blocked: bool,
+    u: np.ndarray | None = None,
+    sensor: SensorModel | None = None,
+    fit_seconds: float = 5.0,
+    source: str = "",
+) -> Disturbance:
+    """Open-loop tool motion from sensor readings.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, 2)
+        Sensor readings ``[x_l, x_r]`` [m].
+    fs_hz : float
+        Sample rate [Hz].
+    model : PlantModel
+        Identified plant (its platform modes give ``T``, its ``P`` removes the actuator response).
+    d_m : float
+        Sensor spacing [m].
+    blocked : bool
+        Reference run with blocked springs.
+    u : ndarray, shape (N, 2), optional
+        Generalized actuator forces ``[u_tau, u_phi]`` [N, N m] (free springs only; zero if absent).
+    sensor : SensorModel, optional
+        Known sensor model; else estimated from the run.
+    fit_seconds : float
+        Total length of the five segments, spread over the run, on which the process noise is
+        fitted [s] (the whole run is smoothed).
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 2 or x.shape[0] < 512:
+        raise ReplayDataError(f"sensor readings of shape (N, 2) with N >= 512 expected; found {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ReplayDataError("sensor readings hold NaN or inf; cut or fill the gaps (esu info shows them)")
+    n = x.shape[0]
+    y = np.c_[0.5 * (x[:, 0] + x[:, 1]), (x[:, 0] - x[:, 1]) / d_m]  # eq. (2)
+    if not blocked:
+        if u is None:
+            u = np.zeros((n, 2))
+        u = np.asarray(u, dtype=float)
+        if u.shape != (n, 2) or not np.all(np.isfinite(u)):
+            raise ReplayDataError(f"actuator forces of shape ({n}, 2), finite, expected; found {u.shape}")
+        for j, dof in enumerate((model.tau, model.phi)):
+            P = dof.to_discrete(fs_hz)
+            y[:, j] -= simulate_linear(P.A, P.B, P.C, P.D, u[:, j : j + 1])[:, 0]
+    if sensor is None:
+        sigma0 = float(np.mean([noise_floor_std(x[:, i], fs_hz) for i in range(2)]))
+        sensor = SensorModel(noise_std_m=sigma0, quantization_m=estimate_quantization(x), source="PSD floor")
+        passes = 2
+    else:
+        passes = 1
+    n_seg = max(256, int(fit_seconds * fs_hz / 5))
+    starts = np.linspace(0, max(n - n_seg, 0), 5).astype(int) if n > 5 * n_seg else np.array([0])
+    seg_len = n_seg if starts.size > 1 else n
+    w = np.empty((n, 2))
+    dd = np.empty((n, 2))
+    q = [0.0, 0.0]
+    sigma_fit = 0.0
+    for p in range(passes):
+        r = _dof_noise_var(max(sensor.noise_std_m, 1e-9), d_m)
+        refit = abs(sensor.noise_std_m / sigma_fit - 1.0) > 0.05 if sigma_fit > 0 else True
+        sigma_fit = sensor.noise_std_m if refit else sigma_fit
+        resid = np.empty((n, 2))
+        for j, dof in enumerate((model.tau, model.phi)):
+            ys = y[:, j] * SCALE
+            r_s = r[j] * SCALE**2
+            if refit:
+                segs = [ys[s0 : s0 + seg_len] for s0 in starts]
+                q[j] = fit_process_noise(dof, fs_hz, segs, r_s, blocked=blocked)
+            km = kalman_model(dof, fs_hz, q[j], r_s, blocked=blocked)
+            z = fixed_gain_smoother(km, steady_state(km), ys)
+            w[:, j] = z @ km.w_row[0] / SCALE
+            dd[:, j] = z @ km.d_row[0] / SCALE
+            resid[:, j] = y[:, j] - z @ km.H[0] / SCALE
+        if p == passes - 1 and passes == 1:
+            break
+        # residuals per sensor: n_l = n_tau + n_phi d/2, n_r = n_tau - n_phi d/2
+        nl = resid[:, 0] + resid[:, 1] * d_m / 2
+        nr = resid[:, 0] - resid[:, 1] * d_m / 2
+        ar_l, s_l = ar_fit(nl, 2)
+        ar_r, s_r = ar_fit(nr, 2)
+        sensor = replace(
+            sensor,
+            noise_std_m=float(math.sqrt(0.5 * (s_l**2 + s_r**2))),
+            noise_ar=tuple(0.5 * (a + b) for a, b in zip(ar_l, ar_r)),
+            source="innovations (smoother residuals)",
+        )
+    t = np.arange(n) / fs_hz
+    return Disturbance(t, w, dd, float(fs_hz), bool(blocked), sensor, (float(q[0]), float(q[1])), source)
+
+
+def run_geometry(config: Mapping[str, Any]) -> dict[str, Any]:
+    """Sample rate, sensor spacing, actuator arm and force constants of a run's configuration."""
+    try:
+        kf = config.get("force_constant_n_per_a", 10.0)
+        kf = [float(kf), float(kf)] if np.isscalar(kf) else [float(v) for v in kf]
+        return {
+            "fs_hz": float(config["fs_hz"]),
+            "d_m": float(config.get("d_m", 0.06)),
+            "actuator_arm_m": float(config.get("actuator_arm_m", 0.03)),
+            "force_constant_n_per_a": kf,
+        }
+    except KeyError as exc:
+        raise ReplayDataError(f"the run configuration lacks {exc}; expected the esu.config keys of docs/interfaces.md") from exc
+
+
+def disturbance_from_log(
+    log: Any,
+    model: PlantModel,
+    *,
+    sensor: SensorModel | None = None,
+    source: str = "",
+    progress: Callable[[str], None] | None = None,
+) -> Disturbance:
+    """The open-loop tool motion of a read log (:class:`logging_io.Log`).
+
+    A run whose stabilizer samples are all in mode ``blocked`` is a reference run; any other run
+    is treated as free springs with the measured currents (``i_meas_*``, else ``i_des_*``) as the
+    actuator input. A run that mixes blocked and free samples is refused.
+    """
+    df = log.stabilizer
+    geo = run_geometry(log.config)
+    modes = np.asarray(df["mode"]) if "mode" in df else np.zeros(len(df), dtype=int)
+    blocked_frac = float(np.mean(modes == MODE_BLOCKED)) if len(modes) else 0.0
+    if 0.0 < blocked_frac < 1.0:
+        raise ReplayDataError(
+            f"the run mixes blocked-spring samples ({blocked_frac:.0%}) with free ones; expected one kind. "
+            "Cut the log to one segment (logging_io.read_log(start=..., end=...))"
+        )
+    blocked = blocked_frac == 1.0
+    x = np.c_[np.asarray(df["x_l"], dtype=float), np.asarray(df["x_r"], dtype=float)]
+    u = None
+    if not blocked:
+        cols = ("i_meas_l", "i_meas_r") if {"i_meas_l", "i_meas_r"} <= set(df.columns) else ("i_des_l", "i_des_r")
+        if not set(cols) <= set(df.columns):
+            raise ReplayDataError(f"a free-spring run needs the currents {cols}; the log has {list(df.columns)}")
+        kf = geo["force_constant_n_per_a"]
+        F = np.c_[kf[0] * np.asarray(df[cols[0]], float), kf[1] * np.asarray(df[cols[1]], float)]
+        u = np.c_[F[:, 0] + F[:, 1], geo["actuator_arm_m"] * (F[:, 0] - F[:, 1])]
+    if progress:
+        progress(f"disturbance: {'reference (blocked)' if blocked else 'free-spring'} run {source}, "
+                 f"{len(df)} samples, Kalman smoother")
+    return extract_disturbance(x, geo["fs_hz"], model, d_m=geo["d_m"], blocked=blocked, u=u, sensor=sensor,
+                               source=source)

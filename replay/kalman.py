@@ -1,0 +1,218 @@
+"""Kalman filter and smoother over the replay plant, with the robot motion as an unknown input.
+
+Per DOF, in scaled units (``scale`` = 1e6: µm or µrad, so the Riccati equation is well conditioned),
+the state is ``z = [x_T (2), d, d' T, d'' T^2]``: the transmissibility's two states driven by the
+robot motion ``d`` at the tool, and ``d`` modelled as a white-jerk process (time derivatives scaled
+by the sample time ``T`` so all entries are in µm):
+
+    x_T[k+1] = A_T x_T[k] + B_T d[k]                     (ZOH of T(s), see replay.plant)
+    [d, d'T, d''T^2][k+1] = F_d [..][k] + v[k],   F_d = [[1, 1, 1/2], [0, 1, 1], [0, 0, 1]]
+    Q_d = q [[1/20, 1/8, 1/6], [1/8, 1/3, 1/2], [1/6, 1/2, 1]]          (white jerk, q in µm^2)
+    y[k] = H z[k] + n[k],   n ~ N(0, R)
+
+``H`` picks ``d`` for a reference run (springs blocked: the sensors read the robot motion) and the
+open-loop tool motion ``w = C_T x_T`` for a stabilized run, whose measurement first has the known
+actuator response ``P u`` removed. The filter runs with the converged (steady-state) gain
+
+    P = F P F' - F P H' (H P H' + R)^-1 H P F' + Q        (DARE, predicted covariance)
+    K = P H' (H P H' + R)^-1,   P_f = (I - K H) P        (gain, filtered covariance)
+    G = P_f F' P^-1                                        (RTS smoother gain)
+
+which equals the time-varying filter after its transient (tests check this against filterpy).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from replay.errors import ReplayDataError, ReplayInputError
+from replay.plant import transmissibility_discrete
+from sysid.model import DofModel
+
+__all__ = ["SCALE", "KalmanModel", "kalman_model", "steady_state", "SteadyState", "fixed_gain_filter",
+           "fixed_gain_smoother", "log_likelihood", "fit_process_noise"]
+
+#: internal scale of the filter: m -> µm (rad -> µrad)
+SCALE = 1e6
+
+
+@dataclass(frozen=True, eq=False)
+class KalmanModel:
+    """Linear Gaussian model ``z[k+1] = F z[k] + v``, ``y = H z + n`` in scaled units.
+
+    Shapes: ``F (5, 5)``, ``H (1, 5)``, ``Q (5, 5)``, ``R (1, 1)``; ``w_row (1, 5)`` extracts the
+    open-loop tool motion ``w = C_T x_T`` and ``d_row`` the robot motion ``d``.
+    """
+
+    F: np.ndarray
+    H: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    w_row: np.ndarray
+    d_row: np.ndarray
+
+
+def kalman_model(dof: DofModel, fs_hz: float, q: float, r: float, *, blocked: bool) -> KalmanModel:
+    """The model of one DOF.
+
+    Parameters
+    ----------
+    dof : DofModel
+        Identified plant of the DOF (its platform mode gives ``T``).
+    fs_hz : float
+        Sample rate [Hz].
+    q : float
+        White-jerk intensity in scaled units [µm^2 per sample] (> 0).
+    r : float
+        Measurement noise variance of the DOF in scaled units [µm^2] (> 0).
+    blocked : bool
+        ``True`` for a reference run (measure ``d``), ``False`` for a stabilized run (measure ``w``).
+    """
+    if not (q > 0 and math.isfinite(q)) or not (r > 0 and math.isfinite(r)):
+        raise ReplayInputError(f"process noise q and measurement noise r must be > 0; found q={q!r}, r={r!r}")
+    T = transmissibility_discrete(dof, fs_hz)
+    F = np.zeros((5, 5))
+    F[:2, :2] = T.A
+    F[:2, 2] = T.B[:, 0]
+    F[2:, 2:] = [[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]]
+    Q = np.zeros((5, 5))
+    Q[2:, 2:] = q * np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
+    w_row = np.zeros((1, 5))
+    w_row[0, :2] = T.C[0]
+    d_row = np.zeros((1, 5))
+    d_row[0, 2] = 1.0
+    H = d_row.copy() if blocked else w_row.copy()
+    return KalmanModel(F, H, Q, np.array([[r]]), w_row, d_row)
+
+
+@dataclass(frozen=True, eq=False)
+class SteadyState:
+    """Converged covariances and gains: ``P`` (predicted), ``P_f`` (filtered), ``K``, ``G``, ``S``."""
+
+    P: np.ndarray
+    P_f: np.ndarray
+    K: np.ndarray
+    G: np.ndarray
+    S: float
+
+
+def steady_state(km: KalmanModel) -> SteadyState:
+    """Solve the DARE for the predicted covariance and form the filter and smoother gains."""
+    try:
+        P = scipy.linalg.solve_discrete_are(km.F.T, km.H.T, km.Q, km.R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ReplayInputError(f"the Kalman Riccati equation has no stabilizing solution: {exc}") from exc
+    P = 0.5 * (P + P.T)
+    S = float((km.H @ P @ km.H.T + km.R)[0, 0])
+    K = P @ km.H.T / S
+    P_f = (np.eye(5) - K @ km.H) @ P
+    G = np.linalg.solve(P.T, (P_f @ km.F.T).T).T  # G = P_f F' P^-1
+    return SteadyState(P, P_f, K, G, S)
+
+
+@numba.njit(cache=True)
+def _filter_kernel(F, H, K, y, z0, z_f, z_p):  # pragma: no cover - compiled
+    n = z0.shape[0]
+    zp = z0.copy()
+    for k in range(y.shape[0]):
+        innov = y[k]
+        for j in range(n):
+            innov -= H[0, j] * zp[j]
+        for j in range(n):
+            z_p[k, j] = zp[j]
+            z_f[k, j] = zp[j] + K[j, 0] * innov
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += F[i, j] * z_f[k, j]
+            zp[i] = acc
+
+
+@numba.njit(cache=True)
+def _smoother_kernel(F, G, z_f, z_s):  # pragma: no cover - compiled
+    N, n = z_f.shape
+    for j in range(n):
+        z_s[N - 1, j] = z_f[N - 1, j]
+    zpn = np.zeros(n)
+    for k in range(N - 2, -1, -1):
+        # z_s[k] = z_f[k] + G (z_s[k+1] - F z_f[k])
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += F[i, j] * z_f[k, j]
+            zpn[i] = z_s[k + 1, i] - acc
+        for i in range(n):
+            acc = z_f[k, i]
+            for j in range(n):
+                acc += G[i, j] * zpn[j]
+            z_s[k, i] = acc
+
+
+def _initial_state(km: KalmanModel, y0: float) -> np.ndarray:
+    # at rest on the first reading: d = y0, T in its static state (x1 = d, x2 = 0)
+    z0 = np.zeros(5)
+    z0[0] = y0
+    z0[2] = y0
+    return z0
+
+
+def fixed_gain_filter(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Steady-state Kalman filter over ``y (N,)`` (scaled units).
+
+    Returns the filtered and the predicted states, both ``(N, 5)``.
+    """
+    y = np.ascontiguousarray(np.asarray(y, dtype=float))
+    if y.ndim != 1 or y.size < 2 or not np.all(np.isfinite(y)):
+        raise ReplayDataError(f"a finite measurement of shape (n,) with n >= 2 expected; found shape {y.shape}")
+    z_f = np.empty((y.size, 5))
+    z_p = np.empty((y.size, 5))
+    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p)
+    return z_f, z_p
+
+
+def fixed_gain_smoother(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> np.ndarray:
+    """Steady-state Rauch-Tung-Striebel smoother over ``y (N,)``; returns ``(N, 5)`` states."""
+    z_f, _ = fixed_gain_filter(km, ss, y)
+    z_s = np.empty_like(z_f)
+    _smoother_kernel(km.F, ss.G, z_f, z_s)
+    return z_s
+
+
+def log_likelihood(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> float:
+    """Gaussian log-likelihood of ``y`` from the innovations ``nu = y - H z_pred`` (steady ``S``)."""
+    _, z_p = fixed_gain_filter(km, ss, y)
+    nu = y - z_p @ km.H[0]
+    return float(-0.5 * (np.sum(nu**2) / ss.S + y.size * math.log(2 * math.pi * ss.S)))
+
+
+def fit_process_noise(
+    dof: DofModel, fs_hz: float, y: np.ndarray | list[np.ndarray], r: float, *, blocked: bool, bounds: tuple[float, float] = (1e-14, 1e6)
+) -> float:
+    """Maximum-likelihood white-jerk intensity ``q`` [µm^2 per sample] for measurement ``y`` (scaled).
+
+    ``y`` is one record ``(n,)`` or a list of segments whose log-likelihoods add up.
+
+    A coarse grid (every two decades) finds the bracket, a bounded scalar search on ``log10 q``
+    refines it to about 0.05 decades.
+    """
+
+    segments = [np.asarray(s, dtype=float) for s in (y if isinstance(y, (list, tuple)) else [y])]
+
+    def nll(log_q: float) -> float:
+        km = kalman_model(dof, fs_hz, 10.0**log_q, r, blocked=blocked)
+        ss = steady_state(km)
+        return -sum(log_likelihood(km, ss, s) for s in segments)
+
+    lo, hi = math.log10(bounds[0]), math.log10(bounds[1])
+    grid = np.arange(lo, hi + 1e-9, 2.0)
+    vals = [nll(g) for g in grid]
+    i = int(np.argmin(vals))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    res = scipy.optimize.minimize_scalar(nll, bounds=(a, b), method="bounded", options={"xatol": 0.05})
+    return float(10.0 ** res.x)
