@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     if args.variable:
         reader_options["variable"] = args.variable
     progress(f"reading {args.source}")
-    imported = import_file(args.source, format=args.format, mapping=mapping.fields or None,
+    imported = import_file(args.source, format=args.format, mapping=mapping if mapping.fields else None,
                            options=options, **reader_options)
     if not args.dry_run:
         progress(f"writing {args.output}")

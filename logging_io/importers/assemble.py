@@ -45,6 +45,7 @@ from logging_io.importers.options import MODE_NAMES, ImportOptions
 from logging_io.importers.record import COLUMNS, ConversionRecord, FieldConversion, FilledField, ImportedLog
 from logging_io.importers.source import SourceSignal, SourceTable
 from logging_io.importers.units import SI_UNIT, si_factor
+from logging_io.modes import Mode
 
 __all__ = ["assemble", "effective_mapping"]
 
@@ -239,7 +240,7 @@ def _fill_stabilizer(
                 f"the source has no mode column; expected one mapped to 'mode' or the mode given as an "
                 f"option. Pass --mode NAME (one of {list(MODE_NAMES)})"
             )
-        cols["mode"] = np.full(n, MODE_NAMES.index(options.mode), dtype=np.uint8)
+        cols["mode"] = np.full(n, int(Mode[options.mode]), dtype=np.uint8)
         filled.append(FilledField("mode", STABILIZER, f"{options.mode!r} for every sample (from the options)"))
     for fld, twin in _TWIN.items():
         if fld not in cols:
@@ -332,7 +333,7 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
             if "counter" in cols:
                 data["counter"] = _integer_valued(cols["counter"], "counter", 0, 2.0**63).astype(np.uint64)
             if "mode" in cols:
-                data["mode"] = _integer_valued(cols["mode"], "mode", 0, len(MODE_NAMES) - 1).astype(np.uint8)
+                data["mode"] = _integer_valued(cols["mode"], "mode", min(Mode), max(Mode)).astype(np.uint8)
             _fill_stabilizer(data, t.size, options, filled)
         elif "controller_time" not in data:
             data["controller_time"] = t.copy()
@@ -347,9 +348,9 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
     fs_hz = _fs_hz(table, options, times, notes)
     if STABILIZER in frames:
         counts = Counter(frames[STABILIZER]["mode"].tolist())
-        mode_name = MODE_NAMES[counts.most_common(1)[0][0]]
+        mode_name = Mode(counts.most_common(1)[0][0]).name
         if len(counts) > 1:
-            notes.append(f"several modes in the record: { {MODE_NAMES[k]: v for k, v in sorted(counts.items())} }")
+            notes.append(f"several modes in the record: { {Mode(k).name: v for k, v in sorted(counts.items())} }")
     else:
         mode_name = options.mode or "off"
     record = ConversionRecord(

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from typing import Mapping
 
+from logging_io.schema import ROBOT_STATE as _ROBOT_SCHEMA
+from logging_io.schema import STABILIZER as _STABILIZER_SCHEMA
+
 __all__ = [
     "STABILIZER",
     "ROBOT",
@@ -29,18 +32,11 @@ CHANNELS = (STABILIZER, ROBOT)
 #: The time field every channel needs [s]; becomes ``log_time_ns``.
 TIME_FIELD = "t"
 
-#: Data fields of ``/esu/stabilizer`` in schema order.
-STABILIZER_FIELDS: tuple[str, ...] = (
-    "counter", "x_l", "x_r", "i_des_l", "i_des_r", "i_meas_l", "i_meas_r",
-    "tau_d", "phi_d", "exc_l", "exc_r", "mode",
-)
+#: Data fields of ``/esu/stabilizer`` in schema order (from :mod:`logging_io.schema`).
+STABILIZER_FIELDS: tuple[str, ...] = _STABILIZER_SCHEMA.columns
 
 #: Data fields of ``/robot/state`` in schema order (vectors flattened ``q_0..q_5``).
-ROBOT_FIELDS: tuple[str, ...] = (
-    ("controller_time",)
-    + tuple(f"q_{k}" for k in range(6))
-    + tuple(f"tcp_pose_{k}" for k in range(6))
-)
+ROBOT_FIELDS: tuple[str, ...] = _ROBOT_SCHEMA.columns
 
 #: Physical quantity of each field (the key into :data:`logging_io.importers.units.SI_UNIT`).
 #: The TCP pose is ``(x, y, z, rx, ry, rz)``: position [m] and rotation vector [rad].

@@ -67,12 +67,14 @@ class ColumnMapping:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ColumnMapping":
-        """Build from ``{field: "column"}`` or ``{field: {"column", "unit", "scale"}}``."""
+        """Build from ``{field: "column"}``, ``{field: {"column", "unit", "scale"}}`` or ``{field: FieldSource}``."""
         if not isinstance(data, Mapping):
             raise MappingError(f"a column mapping must be a JSON object field -> column; found {type(data).__name__}")
         out: dict[str, FieldSource] = {}
         for name, spec in data.items():
-            if isinstance(spec, str):
+            if isinstance(spec, FieldSource):
+                out[name] = spec
+            elif isinstance(spec, str):
                 out[name] = FieldSource(spec)
             elif isinstance(spec, Mapping):
                 extra = set(spec) - {"column", "unit", "scale"}

@@ -6,11 +6,12 @@ import math
 from dataclasses import dataclass
 
 from logging_io.importers.errors import MappingError
+from logging_io.modes import Mode
 
 __all__ = ["MODE_NAMES", "ImportOptions"]
 
 #: Unit mode names by value (docs/interfaces.md, ``logging_io.Mode``).
-MODE_NAMES: tuple[str, ...] = ("off", "stabilizing", "ident_open", "ident_closed", "blocked")
+MODE_NAMES: tuple[str, ...] = tuple(m.name for m in sorted(Mode))
 
 
 @dataclass(frozen=True)

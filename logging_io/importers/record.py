@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from logging_io.importers.errors import ImportError_
+from logging_io.metadata import to_json_value
 from logging_io.importers.fields import ROBOT, ROBOT_FIELDS, STABILIZER, STABILIZER_FIELDS, TIME_FIELD
 
 __all__ = ["RECORD_SCHEMA_VERSION", "FieldConversion", "FilledField", "ConversionRecord", "ImportedLog"]
@@ -113,7 +114,7 @@ class ConversionRecord:
             "unused_columns": list(self.unused_columns),
             "time_origin_s": self.time_origin_s,
             "samples": dict(self.samples),
-            "info": _jsonable(self.info),
+            "info": to_json_value(self.info),
             "notes": list(self.notes),
         }
 
@@ -143,19 +144,6 @@ class ConversionRecord:
             notes=tuple(data.get("notes", ())),
             schema_version=version,
         )
-
-
-def _jsonable(obj: Any) -> Any:
-    """Plain JSON values for the format ``info`` (numpy scalars and arrays become Python values)."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,63 @@
+"""``esu convert``: the thin CLI over the importers (summary, --json, --dry-run, errors as one line)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from esu.cli.main import main
+from logging_io.importers.fields import QUANTITY, ROBOT_FIELDS, STABILIZER_FIELDS, TIME_FIELD
+from test_importers_helpers import MM, MS, stabilizer_truth, write_text_table
+
+
+def _source(tmp_path):
+    s = stabilizer_truth(n=100)
+    path = write_text_table(tmp_path / "rig.csv", {
+        "ms": s["t"] / MS, "left": s["x_l"] / MM, "right": s["x_r"] / MM, "noise": s["exc_l"],
+    })
+    return s, path
+
+
+def test_convert_writes_a_readable_log_and_json(tmp_path, capsys):
+    from logging_io import read_log
+
+    s, path = _source(tmp_path)
+    out = tmp_path / "run.mcap"
+    code = main(["convert", str(path), str(out), "--map", "t=ms:ms", "--map", "x_l=left:mm",
+                 "--map", "x_r=right:mm", "--mode", "blocked", "--d-m", "0.05", "--force-constant", "9", "11",
+                 "--json"])
+    assert code == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["output"] == str(out)
+    assert report["config"]["d_m"] == 0.05 and report["config"]["force_constant_n_per_a"] == [9.0, 11.0]
+    log = read_log(out)
+    np.testing.assert_allclose(log.stabilizer["x_l"].to_numpy(), s["x_l"], rtol=1e-12)
+    assert (log.stabilizer["mode"] == 4).all()
+    assert log.config["import"]["unused_columns"] == ["noise"]
+
+
+def test_dry_run_writes_nothing_and_prints_the_summary(tmp_path, capsys):
+    _, path = _source(tmp_path)
+    out = tmp_path / "never.mcap"
+    code = main(["convert", str(path), str(out), "--map", "t=ms:ms", "--map", "x_l=left:mm",
+                 "--map", "x_r=right:um", "--mode", "off", "--dry-run"])
+    assert code == 0 and not out.exists()
+    text = capsys.readouterr().out
+    assert "stabilizer: 100 samples" in text
+    assert "stabilizer.x_r <- 'right' [um] x1e-06 -> [m]" in text
+    assert "not imported: noise" in text
+
+
+def test_bad_input_is_one_line_with_exit_code_2(tmp_path, capsys):
+    _, path = _source(tmp_path)
+    code = main(["convert", str(path), str(tmp_path / "x.mcap"), "--map", "t=ms:ms", "--map", "x_l=left:furlong",
+                 "--map", "x_r=right:mm", "--mode", "off"])
+    err = capsys.readouterr().err
+    assert code == 2 and "esu convert: error:" in err and "furlong" in err
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_every_schema_field_has_a_quantity():
+    """The importer knows the quantity (and so the units) of every field the log schema has."""
+    assert set(QUANTITY) == {TIME_FIELD, *STABILIZER_FIELDS, *ROBOT_FIELDS}
