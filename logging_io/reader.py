@@ -177,7 +177,7 @@ class _Decoder:
 
     def chunk(self, buf: np.ndarray, ref: ChunkRef) -> None:
         """Decode one decompressed chunk; raises ChunkDamage without adding anything."""
-        if ref.message_index is not None:
+        if ref.message_index is not None and all(c in self.plan.channels for c in ref.message_index):
             work = []
             for cid, entries in ref.message_index.items():
                 kind = self.channels.kind(cid)
@@ -186,7 +186,11 @@ class _Decoder:
                 work.append((cid, kind, entries))
             if all(isinstance(k, MessageSchema) for _, k, _ in work):
                 # validate everything first so a damaged chunk adds nothing
-                pulled = [(cid, k, gather_records(buf, np.sort(e["offset"]), k, cid)) for cid, k, e in work]
+                try:
+                    pulled = [(cid, k, gather_records(buf, np.sort(e["offset"]), k, cid)) for cid, k, e in work]
+                except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
+                    self._walk(buf)
+                    return
                 for cid, k, recs in pulled:
                     t = recs["log_time"]
                     if recs.shape[0] and not (t.min() >= self.lo and t.max() < self.hi):

@@ -98,6 +98,9 @@ def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
     from mcap.reader import SeekingReader
 
     _check_magic(f, size)
+    f.seek(max(size - 8, 0))
+    if size < 16 + 9 + 20 or f.read(8) != _MAGIC:
+        return None  # no closing magic: truncated (a crashed writer), walk it linearly
     f.seek(0)
     reader = SeekingReader(f, validate_crcs=False)
     summary = reader.get_summary()
