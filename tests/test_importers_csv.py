@@ -95,3 +95,13 @@ def test_robot_channel_from_generic_csv(tmp_path):
     assert rb["log_time_ns"].iloc[0] == 0
     assert log.config["robot_rate_hz"] == pytest.approx(500.0, rel=1e-6)
     assert log.config["mode"] == "off"
+
+
+def test_several_modes_take_the_most_common_and_are_noted(tmp_path):
+    path = tmp_path / "modes.csv"
+    rows = "\n".join(f"{k * 0.0002!r},1,2,{1 if k < 7 else 3}" for k in range(10))
+    path.write_text("t [s],x_l [mm],x_r [mm],mode\n" + rows + "\n", encoding="utf-8")
+    log = import_file(path)
+    assert log.config["mode"] == "stabilizing"
+    np.testing.assert_array_equal(log.stabilizer["mode"].to_numpy(), [1] * 7 + [3] * 3)
+    assert log.record.notes == ("several modes in the record: {'stabilizing': 7, 'ident_closed': 3}",)

@@ -116,3 +116,21 @@ def test_v73_fixture_is_what_scipy_refuses_and_hdf5_opens(tmp_path):
     with h5py.File(path, "r") as f:
         assert f.userblock_size == 512 and "exp_001" in f
     assert path.read_bytes()[:10] == b"MATLAB 7.3"
+
+
+def test_time_base_without_unit_is_taken_as_seconds_and_recorded(tmp_path):
+    s = stabilizer_truth(n=30)
+    meas = dspace_measurement(s)
+    meas["X"] = [{**meas["X"][0], "Unit": ""}]
+    log = import_file(write_dspace_mat_v5(tmp_path / "nounit.mat", meas), options=ImportOptions(mode="off"))
+    assert log.record.info["time_unit_assumed_s"] == ["Time"]
+    np.testing.assert_array_equal(log.stabilizer["log_time_ns"].to_numpy(), np.rint(s["t"] * 1e9).astype(np.int64))
+
+
+def test_declared_rate_wins_but_a_mismatch_is_noted(tmp_path):
+    s = stabilizer_truth(n=30)
+    meas = dspace_measurement(s)
+    meas["Capture"] = {**meas["Capture"], "SamplingPeriod": 1e-4}  # declares 10 kHz, data are 5 kHz
+    log = import_file(write_dspace_mat_v5(tmp_path / "rate.mat", meas), options=ImportOptions(mode="off"))
+    assert log.config["fs_hz"] == pytest.approx(10_000.0)
+    assert any("10000 Hz differs" in n and "5000 Hz" in n for n in log.record.notes)

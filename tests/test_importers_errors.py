@@ -23,7 +23,6 @@ from logging_io.importers import (
     UnknownUnitError,
     import_file,
 )
-from test_importers_helpers import write_text_table
 
 OK = ImportOptions(mode="stabilizing")
 
@@ -44,60 +43,38 @@ def _raises(exc_type, builtin, *fragments, call):
     return message
 
 
-def test_missing_required_field_names_what_is_missing_and_what_exists(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mm],other\n0,1,2\n0.001,1,2\n")
-    _raises(MissingChannelError, ValueError, "['x_r'] are missing", "'other'", "--map", call=lambda: import_file(path, options=OK))
+HEAD = "t [s],x_l [mm],x_r [mm]\n"
+
+#: (csv text, options, error class, fragments the message must contain)
+CSV_CASES = {
+    "missing required field": ("t [s],x_l [mm],other\n0,1,2\n0.001,1,2\n", OK, MissingChannelError,
+                               ("['x_r'] are missing", "'other'", "--map")),
+    "no schema field at all": ("time,a,b\n0,1,2\n1,1,2\n", OK, MissingChannelError, ("no schema field", "'a'")),
+    "unknown unit": ("t [s],x_l [furlong],x_r [mm]\n0,1,2\n0.001,1,2\n", OK, UnknownUnitError,
+                     ("'x_l'", "unknown unit 'furlong'", "'mm'")),
+    "unit of another quantity": ("t [s],x_l [mA],x_r [mm]\n0,1,2\n0.001,1,2\n", OK, UnknownUnitError,
+                                 ("expects a unit of length", "a unit of current")),
+    "missing unit": ("t [s],x_l,x_r [mm]\n0,1,2\n0.001,1,2\n", OK, UnknownUnitError,
+                     ("needs a unit of length", "x_l=x_l:m")),
+    "text cell": (HEAD + "0,1,2\n0.001,oops,2\n0.002,1,2\n", OK, NonNumericDataError, ("'oops'", "file line 3")),
+    "NaN and empty cells": (HEAD + "0,1,2\n0.001,nan,2\n0.002,,2\n", OK, NonFiniteDataError,
+                            ("'x_l'", "2 of 3 samples")),
+    "time going back": (HEAD + "0,1,2\n0.002,1,2\n0.001,1,2\n", OK, TimeOrderError,
+                        ("strictly increasing", "0.002", "0.001")),
+    "no mode anywhere": (HEAD + "0,1,2\n0.001,1,2\n", ImportOptions(), MissingChannelError, ("--mode", "stabilizing")),
+    "unknown mode value": ("t [s],x_l [mm],x_r [mm],mode\n0,1,2,1\n0.001,1,2,7\n", ImportOptions(),
+                           NonNumericDataError, ("'mode'", "found 7.0")),
+    "fill refused": (HEAD + "0,1,2\n0.001,1,2\n", ImportOptions(mode="off", fill_missing=False),
+                     MissingChannelError, ("'counter'", "fill_missing is off")),
+    "ragged rows": (HEAD + "0,1,2\n0.001,1,2,3,4\n", OK, UnknownFormatError, ("as many values as the header",)),
+}
 
 
-def test_no_schema_field_at_all(tmp_path):
-    path = _csv(tmp_path, "time,a,b\n0,1,2\n1,1,2\n")
-    _raises(MissingChannelError, ValueError, "no schema field", "'a'", call=lambda: import_file(path, options=OK))
-
-
-def test_unknown_unit(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [furlong],x_r [mm]\n0,1,2\n0.001,1,2\n")
-    _raises(UnknownUnitError, ValueError, "'x_l'", "unknown unit 'furlong'", "'mm'", call=lambda: import_file(path, options=OK))
-
-
-def test_unit_of_the_wrong_quantity(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mA],x_r [mm]\n0,1,2\n0.001,1,2\n")
-    _raises(UnknownUnitError, ValueError, "expects a unit of length", "a unit of current", call=lambda: import_file(path, options=OK))
-
-
-def test_missing_unit_asks_for_it(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l,x_r [mm]\n0,1,2\n0.001,1,2\n")
-    _raises(UnknownUnitError, ValueError, "needs a unit of length", "x_l=x_l:m", call=lambda: import_file(path, options=OK))
-
-
-def test_non_numeric_cell_names_the_file_line(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mm],x_r [mm]\n0,1,2\n0.001,oops,2\n0.002,1,2\n")
-    _raises(NonNumericDataError, ValueError, "'oops'", "file line 3", call=lambda: import_file(path, options=OK))
-
-
-def test_nan_is_refused(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mm],x_r [mm]\n0,1,2\n0.001,nan,2\n0.002,,2\n")
-    _raises(NonFiniteDataError, ValueError, "'x_l'", "2 of 3 samples", call=lambda: import_file(path, options=OK))
-
-
-def test_non_monotonic_time(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mm],x_r [mm]\n0,1,2\n0.002,1,2\n0.001,1,2\n")
-    _raises(TimeOrderError, ValueError, "strictly increasing", "0.002", "0.001", call=lambda: import_file(path, options=OK))
-
-
-def test_mode_must_come_from_file_or_option(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mm],x_r [mm]\n0,1,2\n0.001,1,2\n")
-    _raises(MissingChannelError, ValueError, "--mode", "stabilizing", call=lambda: import_file(path))
-
-
-def test_mode_values_must_be_known(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mm],x_r [mm],mode\n0,1,2,1\n0.001,1,2,7\n")
-    _raises(NonNumericDataError, ValueError, "'mode'", "found 7.0", call=lambda: import_file(path))
-
-
-def test_no_fill_refuses_absent_fields(tmp_path):
-    path = _csv(tmp_path, "t [s],x_l [mm],x_r [mm]\n0,1,2\n0.001,1,2\n")
-    opts = ImportOptions(mode="off", fill_missing=False)
-    _raises(MissingChannelError, ValueError, "'counter'", "fill_missing is off", call=lambda: import_file(path, options=opts))
+@pytest.mark.parametrize("case", list(CSV_CASES))
+def test_bad_csv_content(tmp_path, case):
+    text, options, error, fragments = CSV_CASES[case]
+    path = _csv(tmp_path, text)
+    _raises(error, ValueError, *fragments, call=lambda: import_file(path, options=options))
 
 
 def test_mapping_errors(tmp_path):
@@ -123,8 +100,6 @@ def test_file_and_format_errors(tmp_path):
     fake = tmp_path / "fake.mat"
     fake.write_bytes(b"not a mat file at all" * 10)
     _raises(UnknownFormatError, ValueError, "not a MATLAB MAT file", call=lambda: import_file(fake))
-    ragged = _csv(tmp_path, "t [s],x_l [mm],x_r [mm]\n0,1,2\n0.001,1,2,3,4\n", "ragged.csv")
-    _raises(UnknownFormatError, ValueError, "as many values as the header", call=lambda: import_file(ragged, options=OK))
 
 
 @pytest.mark.parametrize("package, extra, reader", [

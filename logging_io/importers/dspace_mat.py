@@ -104,13 +104,17 @@ def read_dspace_mat(path: str | Path, variable: str | None = None) -> SourceTabl
         raise UnknownFormatError(f"{p.name!r}: measurement {name!r} has an empty X or Y; expected time bases and signals")
     signals: dict[str, SourceSignal] = {}
     x_names: list[str] = []
+    assumed: list[str] = []
     for k, x in enumerate(xs, start=1):
         x_name = _text(x.get("Name")) or f"X({k})"
         if x_name in x_names:
             x_name = f"{x_name}#X({k})"
         x_names.append(x_name)
-        signals[x_name] = SourceSignal(x_name, np.asarray(x.get("Data"), dtype=float).reshape(-1),
-                                       _text(x.get("Unit")) or None, x_name)
+        x_unit = _text(x.get("Unit"))
+        if not x_unit:  # ControlDesk time bases are in seconds; record that we took it so
+            x_unit = "s"
+            assumed.append(x_name)
+        signals[x_name] = SourceSignal(x_name, np.asarray(x.get("Data")).reshape(-1), x_unit, x_name)
     for i, y in enumerate(ys, start=1):
         y_name = _text(y.get("Name")) or f"Y({i})"
         if y_name in signals:
@@ -125,4 +129,6 @@ def read_dspace_mat(path: str | Path, variable: str | None = None) -> SourceTabl
         signals[y_name] = SourceSignal(y_name, values, _text(y.get("Unit")) or None, x_names[x_index - 1])
     fs_hint, capture_info = _sampling(meas)
     info = {"mat_version": version, "measurement": name, "time_bases": x_names, **capture_info}
+    if assumed:
+        info["time_unit_assumed_s"] = assumed
     return SourceTable(path=str(p), format=FORMAT, signals=signals, fs_hz_hint=fs_hint, info=info)
