@@ -1,0 +1,168 @@
+"""Error and force metrics of a replay and the verdict against a configurable spec.
+
+Errors are ``e = setpoint - y`` (``e_tau`` [m], ``e_phi`` [rad]); the metrics carry person-facing
+units (µm, µrad) in their names. Statistics skip the first ``settle_s`` seconds (loop start-up).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from replay.errors import ReplayInputError
+
+__all__ = ["SPEC_SCHEMA_VERSION", "Spec", "Check", "Verdict", "ErrorStats", "error_stats", "verdict"]
+
+SPEC_SCHEMA_VERSION = "1.0"
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """Max, RMS and 99th percentile of ``|e|`` in display units (µm or µrad), and when the max occurs [s]."""
+
+    max_abs: float
+    rms: float
+    p99: float
+    t_max_s: float
+
+
+def error_stats(t: np.ndarray, e: np.ndarray, scale: float = 1e6) -> ErrorStats:
+    """Statistics of one error signal ``e (N,)`` [m or rad] at times ``t (N,)`` [s], scaled by ``scale``."""
+    e = np.asarray(e, dtype=float)
+    if e.size == 0:
+        raise ReplayInputError("no samples left to evaluate; the run is shorter than settle_s")
+    a = np.abs(e)
+    i = int(np.argmax(a))
+    return ErrorStats(float(a[i] * scale), float(np.sqrt(np.mean(e**2)) * scale),
+                      float(np.percentile(a, 99.0) * scale), float(t[i]))
+
+
+@dataclass(frozen=True)
+class Spec:
+    """Limits a prediction is judged against (``None`` switches a check off).
+
+    Parameters
+    ----------
+    max_abs_e_tau_m : float or None
+        Limit on the true ``max |e_tau|`` [m]; default 20 µm (the requirement).
+    max_abs_e_phi_rad : float or None
+        Limit on the true ``max |e_phi|`` [rad].
+    rms_force_n : float or None
+        Limit on each actuator's continuous (thermal-monitor) RMS force [N]; default 20 N.
+    max_saturation_s : float or None
+        Limit on the total time in force saturation [s].
+    settle_s : float
+        Start-up time excluded from all statistics and checks [s].
+    """
+
+    max_abs_e_tau_m: float | None = 20e-6
+    max_abs_e_phi_rad: float | None = None
+    rms_force_n: float | None = 20.0
+    max_saturation_s: float | None = None
+    settle_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("max_abs_e_tau_m", "max_abs_e_phi_rad", "rms_force_n", "max_saturation_s"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ReplayInputError(f"spec {name} must be a number >= 0 or None; found {v!r}")
+        if not (math.isfinite(self.settle_s) and self.settle_s >= 0):
+            raise ReplayInputError(f"spec settle_s must be >= 0 s; found {self.settle_s!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"schema": "esu.ReplaySpec", "schema_version": SPEC_SCHEMA_VERSION, **asdict(self)}
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Spec":
+        version = str(d.get("schema_version", SPEC_SCHEMA_VERSION))
+        if version.split(".")[0] != SPEC_SCHEMA_VERSION.split(".")[0]:
+            raise ReplayInputError(f"spec schema_version {SPEC_SCHEMA_VERSION} expected; found {version}")
+        names = {f for f in cls.__dataclass_fields__}
+        unknown = set(d) - names - {"schema", "schema_version"}
+        if unknown:
+            raise ReplayInputError(f"unknown spec keys {sorted(unknown)}; expected some of {sorted(names)}")
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+    @classmethod
+    def from_json(cls, text: str) -> "Spec":
+        try:
+            return cls.from_dict(json.loads(text))
+        except json.JSONDecodeError as exc:
+            raise ReplayInputError(f"spec file is not valid JSON: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class Check:
+    """One limit: its value, whether it held, and when it was first violated (``None`` if never)."""
+
+    name: str
+    value: float
+    limit: float
+    unit: str
+    passed: bool
+    first_violation_s: float | None = None
+    violation_s: float = 0.0
+
+    def describe(self) -> str:
+        """One line a person reads."""
+        if self.passed:
+            return f"{self.name} = {self.value:.4g} {self.unit} <= {self.limit:.4g} {self.unit}"
+        when = f" first at t = {self.first_violation_s:.3f} s" if self.first_violation_s is not None else ""
+        return (f"{self.name} = {self.value:.4g} {self.unit} exceeds {self.limit:.4g} {self.unit}{when} "
+                f"({self.violation_s:.3f} s above the limit)")
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """``passed`` when every check holds; ``failed`` lists the failing checks' descriptions."""
+
+    passed: bool
+    checks: tuple[Check, ...] = field(default_factory=tuple)
+
+    @property
+    def label(self) -> str:
+        return "pass" if self.passed else "fail"
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        return tuple(c.describe() for c in self.checks if not c.passed)
+
+
+def _exceed_check(name: str, t: np.ndarray, v: np.ndarray, limit: float, scale: float, unit: str, dt: float) -> Check:
+    over = v > limit
+    first = float(t[int(np.argmax(over))]) if over.any() else None
+    return Check(name, float(v.max() * scale), float(limit * scale), unit, not bool(over.any()), first,
+                 float(over.sum() * dt))
+
+
+def verdict(spec: Spec, t: np.ndarray, e_true: np.ndarray, f_rms_monitor: np.ndarray, saturated: np.ndarray) -> Verdict:
+    """Judge a run (already cut to ``t >= settle_s``).
+
+    Parameters
+    ----------
+    t : (N,) s
+    e_true : (N, 2) true ``[e_tau, e_phi]`` [m, rad]
+    f_rms_monitor : (N, 2) continuous RMS force per actuator [N] (sqrt of the thermal monitor)
+    saturated : (N,) bool
+    """
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    checks: list[Check] = []
+    if spec.max_abs_e_tau_m is not None:
+        checks.append(_exceed_check("max |e_tau|", t, np.abs(e_true[:, 0]), spec.max_abs_e_tau_m, 1e6, "µm", dt))
+    if spec.max_abs_e_phi_rad is not None:
+        checks.append(_exceed_check("max |e_phi|", t, np.abs(e_true[:, 1]), spec.max_abs_e_phi_rad, 1e6, "µrad", dt))
+    if spec.rms_force_n is not None:
+        checks.append(_exceed_check("continuous RMS force", t, f_rms_monitor.max(axis=1), spec.rms_force_n, 1.0, "N", dt))
+    if spec.max_saturation_s is not None:
+        sat_s = float(np.sum(saturated) * dt)
+        first = float(t[int(np.argmax(saturated))]) if saturated.any() else None
+        checks.append(Check("time in saturation", sat_s, spec.max_saturation_s, "s", sat_s <= spec.max_saturation_s,
+                            first if sat_s > spec.max_saturation_s else None, sat_s))
+    return Verdict(all(c.passed for c in checks), tuple(checks))

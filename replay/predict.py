@@ -1,0 +1,167 @@
+"""Predict the tool's tracking error: replay a disturbance through plant, stabilizer and sensors."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from replay.disturbance import Disturbance
+from replay.errors import ReplayInputError
+from replay.loop import LoopSignals, run_closed_loop
+from replay.metrics import ErrorStats, Spec, Verdict, error_stats, verdict
+from replay.plant import loop_plant
+from replay.sensor import SensorModel
+from sysid.model import PlantModel
+
+__all__ = ["Prediction", "predict"]
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """The outcome of one replay.
+
+    Attributes
+    ----------
+    disturbance : Disturbance
+        What was replayed.
+    signals : LoopSignals
+        The closed-loop run (whole run, including start-up).
+    sensor : SensorModel
+        Sensor model used in the loop.
+    spec : Spec
+    stats : dict of str -> ErrorStats
+        ``tau_true``, ``phi_true`` (the tool's true error), ``tau_sensed``, ``phi_sensed`` (as the
+        sensors show it), ``tau_unstabilized``, ``phi_unstabilized`` (robot motion at the tool:
+        the error of a rigidly mounted tool), all after ``spec.settle_s``.
+    peak_force_n, rms_force_n, max_continuous_rms_force_n : tuple of 2 floats
+        Per actuator (left, right): peak and RMS applied force, and the thermal monitor's maximum [N].
+    saturation_s : float
+        Time with a commanded force clipped [s].
+    reduction_factor : float
+        ``max |e_tau| unstabilized / max |e_tau| true``.
+    verdict : Verdict
+    controller_label : str
+    """
+
+    disturbance: Disturbance
+    signals: LoopSignals
+    sensor: SensorModel
+    spec: Spec
+    stats: dict[str, ErrorStats]
+    peak_force_n: tuple[float, float]
+    rms_force_n: tuple[float, float]
+    max_continuous_rms_force_n: tuple[float, float]
+    saturation_s: float
+    reduction_factor: float
+    verdict: Verdict
+    controller_label: str = ""
+
+    def summary(self) -> dict[str, Any]:
+        """Flat JSON-ready summary (the keys of ``esu replay --json``)."""
+        s = self.stats
+        return {
+            "run": self.disturbance.source,
+            "verdict": self.verdict.label,
+            "failed_checks": list(self.verdict.failed),
+            "max_abs_e_tau_um": s["tau_true"].max_abs,
+            "rms_e_tau_um": s["tau_true"].rms,
+            "p99_e_tau_um": s["tau_true"].p99,
+            "t_max_e_tau_s": s["tau_true"].t_max_s,
+            "max_abs_e_phi_urad": s["phi_true"].max_abs,
+            "rms_e_phi_urad": s["phi_true"].rms,
+            "p99_e_phi_urad": s["phi_true"].p99,
+            "sensed_max_abs_e_tau_um": s["tau_sensed"].max_abs,
+            "sensed_rms_e_tau_um": s["tau_sensed"].rms,
+            "sensed_max_abs_e_phi_urad": s["phi_sensed"].max_abs,
+            "unstabilized_max_abs_e_tau_um": s["tau_unstabilized"].max_abs,
+            "unstabilized_max_abs_e_phi_urad": s["phi_unstabilized"].max_abs,
+            "reduction_factor": self.reduction_factor,
+            "peak_force_n": max(self.peak_force_n),
+            "peak_force_lr_n": list(self.peak_force_n),
+            "rms_force_n": max(self.rms_force_n),
+            "rms_force_lr_n": list(self.rms_force_n),
+            "max_continuous_rms_force_n": max(self.max_continuous_rms_force_n),
+            "saturation_s": self.saturation_s,
+            "sensor_noise_std_um": self.sensor.noise_std_m * 1e6,
+            "sensor_model_source": self.sensor.source,
+            "disturbance_from": "reference run (springs blocked)" if self.disturbance.blocked else "free-spring run (Kalman smoother)",
+            "settle_s": self.spec.settle_s,
+        }
+
+
+def predict(
+    disturbance: Disturbance,
+    model: PlantModel,
+    config: Any,
+    *,
+    sensor: SensorModel | None = None,
+    spec: Spec | None = None,
+    rng: np.random.Generator | None = None,
+    setpoint: np.ndarray | None = None,
+) -> Prediction:
+    """Replay ``disturbance`` through ``model`` and the stabilizer of ``config``.
+
+    Parameters
+    ----------
+    disturbance : Disturbance
+        Open-loop tool motion (:func:`replay.disturbance_from_log`).
+    model : PlantModel
+        The plant to predict with (identified, or nominal/truth when labelled so by the caller).
+    config : controller.ControllerConfig
+        The controller; its discrete matrices (the target's coefficients) run in the loop.
+    sensor : SensorModel, optional
+        Default: the model estimated from the disturbance's run.
+    spec : Spec, optional
+        Default :class:`Spec` (true max ``|e_tau|`` <= 20 µm, continuous force <= 20 N).
+    rng : numpy.random.Generator, optional
+        Sensor-noise draw; default ``numpy.random.default_rng(0)`` (reproducible).
+    setpoint : (N, 2), optional
+        ``[tau_d, phi_d]``; zero by default.
+    """
+    from controller.matrices import stabilizer_matrices
+
+    spec = spec or Spec()
+    sensor = sensor or disturbance.sensor
+    if abs(config.fs_hz - disturbance.fs_hz) > 1e-6 * config.fs_hz:
+        raise ReplayInputError(
+            f"the run was logged at {disturbance.fs_hz} Hz but the controller runs at {config.fs_hz} Hz; "
+            "resample the log or tune the controller for the log's rate"
+        )
+    matrices = stabilizer_matrices(config)
+    rng = rng if rng is not None else np.random.default_rng(0)
+    sig = run_closed_loop(loop_plant(model, config.fs_hz), matrices, disturbance.w, sensor, rng=rng, setpoint=setpoint)
+    sp = np.zeros_like(sig.y_true) if setpoint is None else np.asarray(setpoint, dtype=float)
+    keep = sig.t >= spec.settle_s
+    if keep.sum() < 2:
+        raise ReplayInputError(f"the run ({sig.t[-1]:.3f} s) is shorter than settle_s = {spec.settle_s} s")
+    t = sig.t[keep]
+    e_true = (sp - sig.y_true)[keep]
+    e_sensed = (sp - sig.y_meas)[keep]
+    stats = {
+        "tau_true": error_stats(t, e_true[:, 0]),
+        "phi_true": error_stats(t, e_true[:, 1]),
+        "tau_sensed": error_stats(t, e_sensed[:, 0]),
+        "phi_sensed": error_stats(t, e_sensed[:, 1]),
+        "tau_unstabilized": error_stats(t, disturbance.d[keep, 0]),
+        "phi_unstabilized": error_stats(t, disturbance.d[keep, 1]),
+    }
+    f = sig.force[keep]
+    cont = np.sqrt(sig.p_thermal[keep])
+    dt = 1.0 / config.fs_hz
+    sat = sig.saturated[keep]
+    tau_max = stats["tau_true"].max_abs
+    return Prediction(
+        disturbance=disturbance,
+        signals=sig,
+        sensor=sensor,
+        spec=spec,
+        stats=stats,
+        peak_force_n=tuple(float(v) for v in np.abs(f).max(axis=0)),
+        rms_force_n=tuple(float(v) for v in np.sqrt(np.mean(f**2, axis=0))),
+        max_continuous_rms_force_n=tuple(float(v) for v in cont.max(axis=0)),
+        saturation_s=float(sat.sum() * dt),
+        reduction_factor=float(stats["tau_unstabilized"].max_abs / tau_max) if tau_max > 0 else float("inf"),
+        verdict=verdict(spec, t, e_true, cont, sat),
+    )

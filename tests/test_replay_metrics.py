@@ -1,0 +1,84 @@
+"""Metrics and verdict against closed forms; the prediction summary end to end on a known run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from replay.disturbance import Disturbance
+from replay.errors import ReplayInputError
+from replay.metrics import Spec, error_stats, verdict
+from replay.predict import predict
+from replay.sensor import SensorModel
+from sysid.model import PlantModel
+
+FS = 5000.0
+
+
+def test_error_stats_of_a_sine_match_closed_forms():
+    t = np.arange(200_000) / FS
+    e = 7e-6 * np.sin(2 * math.pi * 3.1 * t)
+    s = error_stats(t, e)
+    assert s.max_abs == pytest.approx(7.0, rel=1e-6)
+    assert s.rms == pytest.approx(7.0 / math.sqrt(2), rel=1e-4)
+    # P(|sin| <= x) = (2/pi) arcsin(x)  =>  p99 = sin(0.99 pi/2)
+    assert s.p99 == pytest.approx(7.0 * math.sin(0.99 * math.pi / 2), rel=1e-3)
+
+
+def test_verdict_names_the_failed_limit_and_when():
+    t = np.arange(10_000) / FS
+    e = np.zeros((t.size, 2))
+    e[6000:6100, 0] = 25e-6  # 100 samples above 20 µm from t = 1.2 s
+    f = np.full((t.size, 2), 5.0)
+    f[8000:, 1] = 21.0
+    v = verdict(Spec(), t, e, f, np.zeros(t.size, bool))
+    assert not v.passed and v.label == "fail"
+    tau, force = v.checks
+    assert not tau.passed and tau.first_violation_s == pytest.approx(1.2) and tau.violation_s == pytest.approx(0.02)
+    assert tau.value == pytest.approx(25.0)
+    assert not force.passed and force.first_violation_s == pytest.approx(1.6)
+    assert "exceeds 20 µm first at t = 1.200 s" in v.failed[0]
+    ok = verdict(Spec(rms_force_n=None), t, e * 0.5, f, np.zeros(t.size, bool))
+    assert ok.passed and len(ok.checks) == 1
+
+
+def test_spec_json_round_trip_and_validation():
+    s = Spec(max_abs_e_tau_m=15e-6, max_abs_e_phi_rad=1e-4, max_saturation_s=0.0)
+    assert Spec.from_json(s.to_json()) == s
+    with pytest.raises(ReplayInputError, match="unknown spec keys"):
+        Spec.from_dict({"max_abs_e_tau": 1})
+    with pytest.raises(ReplayInputError, match="must be a number >= 0"):
+        Spec(max_abs_e_tau_m=-1.0)
+
+
+def test_predict_zero_disturbance_noise_free_gives_zero_error_and_infinite_reduction():
+    from test_replay_kernel import paper_config
+
+    model = PlantModel.nominal()
+    n = 5000
+    z = np.zeros((n, 2))
+    dist = Disturbance(np.arange(n) / FS, z, z, FS, True, SensorModel(noise_std_m=0.0), (1.0, 1.0), "zeros")
+    p = predict(dist, model, paper_config(model))
+    assert p.stats["tau_true"].max_abs == 0.0 and p.peak_force_n == (0.0, 0.0)
+    assert p.summary()["verdict"] == "pass"
+
+
+def test_predict_static_offset_needs_the_static_spring_force():
+    """A constant open-loop offset w0 is cancelled by the integrator with force u = -w0 / K (closed form)."""
+    from test_replay_kernel import paper_config
+
+    model = PlantModel.nominal()
+    n = int(3 * FS)
+    w = np.zeros((n, 2)); w[:, 0] = 100e-6
+    dist = Disturbance(np.arange(n) / FS, w, w, FS, True, SensorModel(noise_std_m=0.0), (1.0, 1.0), "step")
+    p = predict(dist, model, paper_config(model), spec=Spec(settle_s=2.5))
+    u_tau = p.signals.force[-1].sum()
+    assert u_tau == pytest.approx(-100e-6 / model.tau.platform.gain, rel=1e-3)
+    assert p.stats["tau_true"].max_abs < 0.05  # µm: the integrator has removed the offset
+    s = p.summary()
+    for key in ("verdict", "max_abs_e_tau_um", "rms_e_tau_um", "max_abs_e_phi_urad", "reduction_factor",
+                "peak_force_n", "rms_force_n"):
+        assert key in s
+    assert s["reduction_factor"] == pytest.approx(100.0 / s["max_abs_e_tau_um"])
