@@ -3,7 +3,13 @@
 Works on numpy arrays and pandas DataFrames handed over by its caller; never reads files.
 """
 
-from sysid.errors import ModelError, SysidError
+from sysid.closed_loop import frf_indirect, frf_two_stage
+from sysid.coordinates import currents_to_dof_forces, dof_forces_to_currents, sensors_to_dof
+from sysid.errors import ModelError, SysidError, SysidWarning
+from sysid.excitation import Excitation, log_chirp, multisine, prbs, scale_to_limits
+from sysid.frf import Frf, frf_periodic, frf_welch, frf_welch_matrix
+from sysid.identify import DofIdentifier
+from sysid.ml import MlFit, ml_fit
 from sysid.model import (
     SCHEMA_VERSION,
     DofModel,
@@ -14,16 +20,47 @@ from sysid.model import (
     StateSpaceArrays,
     two_mass_dof,
 )
+from sysid.plant_id import PlantIdentifier, dof_signals
+from sysid.rational import RationalFit, sk_fit
+from sysid.stabilization import StabilizationDiagram, stabilization_diagram
+from sysid.validation import Validation, simulate_dof, validate
 
 __all__ = [
     "SCHEMA_VERSION",
+    "DofIdentifier",
     "DofModel",
+    "Excitation",
+    "Frf",
+    "MlFit",
     "ModelError",
+    "PlantIdentifier",
     "PlantModel",
     "PlatformMode",
     "Provenance",
+    "RationalFit",
     "RobotPair",
+    "StabilizationDiagram",
     "StateSpaceArrays",
     "SysidError",
+    "SysidWarning",
+    "Validation",
+    "currents_to_dof_forces",
+    "dof_forces_to_currents",
+    "dof_signals",
+    "frf_indirect",
+    "frf_periodic",
+    "frf_two_stage",
+    "frf_welch",
+    "frf_welch_matrix",
+    "log_chirp",
+    "ml_fit",
+    "multisine",
+    "prbs",
+    "scale_to_limits",
+    "sensors_to_dof",
+    "simulate_dof",
+    "sk_fit",
+    "stabilization_diagram",
     "two_mass_dof",
+    "validate",
 ]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from esu.errors import EsuError
 
-__all__ = ["SysidError", "ModelError"]
+__all__ = ["SysidError", "ModelError", "SysidWarning"]
 
 
 class SysidError(EsuError, ValueError):
@@ -13,3 +13,7 @@ class SysidError(EsuError, ValueError):
 
 class ModelError(EsuError, ValueError):
     """A plant model is invalid (non-positive frequency, negative damping, bad JSON...)."""
+
+
+class SysidWarning(UserWarning):
+    """Identification went ahead, but something in the data deserves a look (low coherence, partial band...)."""

@@ -1,0 +1,378 @@
+"""One-DOF identification: FRF -> stabilization diagram -> ML fits per order -> order choice -> validation.
+
+:class:`DofIdentifier` follows the scikit-learn estimator contract: keyword parameters are stored
+unchanged, :meth:`DofIdentifier.fit` validates the data, returns ``self`` and sets the fitted
+attributes (ending in ``_``).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from sysid.closed_loop import frf_indirect, frf_two_stage
+from sysid.errors import SysidError, SysidWarning
+from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch
+from sysid.ml import MlFit, ml_fit
+from sysid.model import DofModel, PlatformMode, RobotPair
+from sysid.rational import complex_modes
+from sysid.stabilization import StabilizationDiagram, best_delay_sk, stabilization_diagram
+from sysid.validation import Validation, validate
+
+__all__ = ["DofIdentifier"]
+
+
+def _init_from_sk(frf: Frf, n_pairs: int) -> tuple[DofModel | None, str]:
+    """Start values for ``n_pairs`` from the best delay-compensated SK fit of matching order."""
+    fit, nd = best_delay_sk(frf, 2 * n_pairs, 2 + 2 * n_pairs)
+    lo, hi = float(frf.f_hz.min()), float(frf.f_hz.max())
+    poles = complex_modes(fit.poles, 0.5 * lo, 1.5 * hi)
+    zeros = complex_modes(fit.zeros, 0.5 * lo, 1.5 * hi)
+    if not fit.stable:
+        return None, f"SK fit of order {2 + 2 * n_pairs} has unstable poles"
+    if poles.shape[0] < 1 + n_pairs or zeros.shape[0] < n_pairs:
+        return None, (f"SK fit with {n_pairs} pair(s) gave {poles.shape[0]} complex pole(s) and {zeros.shape[0]} "
+                      "complex zero(s) near the band")
+    # the platform: the strongest resonance (highest |H| at its pole frequency)
+    mag = np.abs(np.interp(poles[:, 0], frf.f_hz, np.abs(frf.H)))
+    order = np.argsort(-mag)
+    plat = poles[order[0]]
+    rest = poles[np.sort(order[1 : 1 + n_pairs])]
+    if n_pairs:
+        zs = zeros[np.argsort(np.abs(zeros[:, 0, None] - rest[None, :, 0]).min(axis=1))[:n_pairs]]
+        zs = zs[np.argsort(zs[:, 0])]
+    else:
+        zs = np.zeros((0, 2))
+    pairs = tuple(
+        RobotPair(pole_f_hz=float(p[0]), pole_zeta=float(max(p[1], 1e-4)), zero_f_hz=float(z[0]),
+                  zero_zeta=float(max(z[1], 1e-4)))
+        for p, z in zip(rest, zs)
+    )
+    model = DofModel(PlatformMode(float(plat[0]), float(max(plat[1], 1e-4)), 1.0), pairs,
+                     delay_s=nd / frf.fs_hz)
+    # linear LS for the static gain given the shape: K = Re(sum w^2 conj(G) H) / sum w^2 |G|^2
+    G = model.frequency_response(frf.f_hz)
+    w2 = 1.0 / frf.var
+    K = float(np.real(np.sum(w2 * np.conj(G) * frf.H)) / np.sum(w2 * np.abs(G) ** 2))
+    if not K > 0:
+        return None, f"SK shape with {n_pairs} pair(s) gives a non-positive static gain ({K:.3g})"
+    return DofModel(PlatformMode(model.platform.f_hz, model.platform.zeta, K), pairs, delay_s=model.delay_s), ""
+
+
+class DofIdentifier:
+    """Identify one DOF (platform mode, robot pole-zero pairs, delay) from input/output arrays.
+
+    Parameters
+    ----------
+    band_hz : (float, float)
+        Fit band [Hz]; must contain the platform mode and the robot pairs of interest.
+    n_pairs : int or None
+        Fix the number of robot pole-zero pairs; ``None`` chooses it (0..``max_pairs``) by BIC
+        among the ML fits, cross-checked with the stabilization diagram.
+    max_pairs : int
+        Largest number of pairs tried.
+    estimator : {"auto", "periodic", "H1", "H2", "Hv", "two-stage", "indirect"}
+        FRF estimator. ``auto``: ``periodic`` when the excitation description says periodic,
+        else ``two-stage`` when an excitation ``r`` is given (closed loop), else ``H1``.
+    nperseg : int or None
+        Welch segment length [samples] (default: ``fs / resolution_hz`` or ``n // 8``).
+    resolution_hz : float or None
+        Required line spacing [Hz]; the fit refuses a record too short for it.
+    settle_s : float
+        Time dropped at the start as transient [s] (periodic: whole periods covering it).
+    fit_delay : bool
+        Estimate the input-output delay.
+    min_coherence : float
+        Lines below this coherence are counted; more than half of the band below it is refused.
+    holdout_fraction : float
+        Fraction of the record (at the end) held out for validation.
+    max_lag : int
+        Correlation lags [decimated samples] of the residual tests.
+
+    Attributes
+    ----------
+    model_ : DofModel
+        The chosen model with standard deviations.
+    frf_ : Frf
+        FRF used for the fit (in band).
+    fits_ : dict of int to MlFit
+        ML fit per number of pairs.
+    order_ : int
+        Chosen number of robot pairs.
+    order_reason_ : str
+        Why that order.
+    stabilization_ : StabilizationDiagram
+    validation_ : Validation or None
+    warnings_ : list of str
+        Everything suspicious (also issued as :class:`SysidWarning`).
+    band_hz_ : (float, float)
+        Band actually fitted.
+    """
+
+    def __init__(self, *, band_hz: tuple[float, float] = (4.0, 60.0), n_pairs: int | None = None,
+                 max_pairs: int = 2, estimator: str = "auto", nperseg: int | None = None,
+                 resolution_hz: float | None = None, settle_s: float = 5.0, fit_delay: bool = True,
+                 min_coherence: float = 0.5, holdout_fraction: float = 0.2, max_lag: int = 100) -> None:
+        self.band_hz = band_hz
+        self.n_pairs = n_pairs
+        self.max_pairs = max_pairs
+        self.estimator = estimator
+        self.nperseg = nperseg
+        self.resolution_hz = resolution_hz
+        self.settle_s = settle_s
+        self.fit_delay = fit_delay
+        self.min_coherence = min_coherence
+        self.holdout_fraction = holdout_fraction
+        self.max_lag = max_lag
+
+    # ------------------------------------------------------------------------------------
+    def _warn(self, msg: str) -> None:
+        self.warnings_.append(msg)
+        warnings.warn(msg, SysidWarning, stacklevel=3)
+
+    def _frf(self, u, y, fs_hz, excitation, r, controller_frf, n_fit) -> Frf:
+        est = self.estimator
+        desc = dict(excitation or {})
+        periodic = bool(desc.get("periodic")) and "period_samples" in desc
+        if est == "auto":
+            est = "periodic" if periodic else ("two-stage" if r is not None else "H1")
+        self.estimator_ = est
+        if est == "periodic":
+            if not periodic:
+                raise SysidError("estimator 'periodic' needs an excitation description with 'period_samples' "
+                                 "(from sysid.multisine/prbs); found none. Use estimator='H1' or pass excitation=")
+            N = int(desc["period_samples"])
+            if self.resolution_hz is not None and fs_hz / N > self.resolution_hz * (1 + 1e-9):
+                raise SysidError(f"the excitation period gives {fs_hz / N:.4g} Hz line spacing; "
+                                 f"{self.resolution_hz} Hz was requested. Use a longer multisine period.")
+            n_per = n_fit // N
+            drop = discard_for_settling(N, n_per, fs_hz, self.settle_s)
+            return frf_periodic(u[: n_per * N], y[: n_per * N], fs_hz, N, lines=desc.get("lines"),
+                                discard_periods=drop)
+        nperseg = self.nperseg or (int(round(fs_hz / self.resolution_hz)) if self.resolution_hz else None)
+        s0 = int(round(self.settle_s * fs_hz)) if n_fit > 4 * int(round(self.settle_s * fs_hz)) else 0
+        if nperseg is not None and n_fit - s0 < 2 * nperseg:
+            raise SysidError(
+                f"record too short for the requested resolution: {(n_fit - s0) / fs_hz:.1f} s available for fitting, "
+                f"{2 * nperseg / fs_hz:.1f} s needed for {fs_hz / nperseg:.3g} Hz lines. Record longer or coarser lines."
+            )
+        sl = slice(s0, n_fit)
+        if est in ("H1", "H2", "Hv"):
+            return frf_welch(u[sl], y[sl], fs_hz, nperseg=nperseg, estimator=est)
+        if r is None:
+            raise SysidError(f"estimator {est!r} needs the injected excitation r; found none")
+        if est == "two-stage":
+            return frf_two_stage(r[sl], u[sl], y[sl], fs_hz, nperseg=nperseg)
+        if est == "indirect":
+            if controller_frf is None:
+                raise SysidError("estimator 'indirect' needs controller_frf (the known controller's response)")
+            return frf_indirect(r[sl], y[sl], fs_hz, controller_frf, nperseg=nperseg)
+        raise SysidError(f"unknown estimator {est!r}; expected auto, periodic, H1, H2, Hv, two-stage or indirect")
+
+    def _check_band(self, frf: Frf) -> Frf:
+        lo, hi = map(float, self.band_hz)
+        if not (0 < lo < hi):
+            raise SysidError(f"band_hz must be (low, high) with 0 < low < high; found {self.band_hz!r}")
+        b = frf.band(lo, hi)
+        if frf.method == "periodic" or frf.method.endswith("periodic"):
+            covered_lo, covered_hi = (float(b.f_hz.min()), float(b.f_hz.max())) if b.f_hz.size else (hi, lo)
+        else:
+            # lines where the input has power: at least 1e-4 of its in-band median
+            pw = b.u_power
+            ok = pw > 1e-4 * np.median(pw) if pw.size else np.zeros(0, bool)
+            if pw.size and np.mean(~ok) > 0.2:
+                self._warn(f"the excitation leaves {100 * np.mean(~ok):.0f} % of the lines in {lo:g}-{hi:g} Hz "
+                           "without input power; those lines are not used")
+            b = b if ok.all() else _subset(b, ok)
+            covered_lo, covered_hi = (float(b.f_hz.min()), float(b.f_hz.max())) if b.f_hz.size else (hi, lo)
+        width = max(0.0, math.log(covered_hi / covered_lo)) if covered_hi > covered_lo else 0.0
+        if width < 0.5 * math.log(hi / lo):
+            raise SysidError(
+                f"the excitation does not cover the band: requested {lo:g}-{hi:g} Hz, excited "
+                f"{covered_lo:g}-{covered_hi:g} Hz. Excite the whole band or narrow band_hz."
+            )
+        if covered_lo > lo * 1.1 or covered_hi < hi / 1.1:
+            self._warn(f"the excitation covers only {covered_lo:.3g}-{covered_hi:.3g} Hz of the requested "
+                       f"{lo:g}-{hi:g} Hz band; fitting the covered part")
+        need = 4 * self.max_pairs + 4 if self.n_pairs is None else 4 * self.n_pairs + 4
+        if b.f_hz.size < need:
+            raise SysidError(
+                f"record too short for the requested resolution: {b.f_hz.size} lines in {lo:g}-{hi:g} Hz, "
+                f"at least {need} needed. Record longer (longer multisine period / Welch segments)."
+            )
+        low = b.coherence < self.min_coherence
+        if np.mean(low) > 0.5:
+            raise SysidError(
+                f"coherence below {self.min_coherence} on {100 * np.mean(low):.0f} % of the lines in {lo:g}-{hi:g} Hz: "
+                "the data are dominated by noise (or the loop is closed and the direct estimator was used). "
+                "Raise the excitation, average longer, or use the closed-loop estimators."
+            )
+        if np.any(low):
+            self._warn(f"coherence below {self.min_coherence} on {int(low.sum())} of {low.size} lines "
+                       f"(lowest {float(np.min(b.coherence)):.2f}); they are down-weighted by their variance")
+        self.band_hz_ = (float(b.f_hz.min()), float(b.f_hz.max()))
+        return b
+
+    # ------------------------------------------------------------------------------------
+    def fit(self, u: np.ndarray, y: np.ndarray, fs_hz: float, *, excitation: Mapping[str, Any] | None = None,
+            r: np.ndarray | None = None,
+            controller_frf: np.ndarray | Callable[[np.ndarray], np.ndarray] | None = None) -> "DofIdentifier":
+        """Identify the DOF from input ``u`` [N or N m] and output ``y`` [m or rad].
+
+        Parameters
+        ----------
+        u, y : ndarray, shape (n,)
+            Total actuator force of the DOF and the measured DOF, sampled at ``fs_hz``.
+        fs_hz : float
+            Sample rate [Hz].
+        excitation : dict, optional
+            Description of the injected excitation (:class:`sysid.Excitation.description`).
+        r : ndarray, shape (n,), optional
+            The injected excitation force (closed loop).
+        controller_frf : ndarray or callable, optional
+            Known controller response for the ``indirect`` estimator.
+
+        Returns
+        -------
+        self
+        """
+        self.warnings_: list[str] = []
+        u = np.asarray(u, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if u.ndim != 1 or y.ndim != 1 or u.size != y.size:
+            raise SysidError(f"u and y must be 1-D arrays of equal length; found shapes {u.shape} and {y.shape}")
+        if not (isinstance(fs_hz, (int, float)) and fs_hz > 0):
+            raise SysidError(f"fs_hz must be a positive sample rate [Hz]; found {fs_hz!r}")
+        if r is not None:
+            r = np.asarray(r, dtype=float)
+            if r.shape != u.shape:
+                raise SysidError(f"r must have the shape of u {u.shape}; found {r.shape}")
+        if not (0 <= self.holdout_fraction < 0.9):
+            raise SysidError(f"holdout_fraction must be in [0, 0.9); found {self.holdout_fraction}")
+        n = u.size
+        desc = dict(excitation or {})
+        if desc.get("periodic") and "period_samples" in desc:
+            N = int(desc["period_samples"])
+            n_hold = int(round(self.holdout_fraction * (n // N))) * N
+            n_fit = (n // N) * N - n_hold
+        else:
+            n_hold = int(self.holdout_fraction * n)
+            n_fit = n - n_hold
+        frf_all = self._frf(u, y, float(fs_hz), desc, r, controller_frf, n_fit)
+        frf = self._check_band(frf_all)
+        self.frf_all_ = frf_all
+        self.frf_ = frf
+
+        fits: dict[int, MlFit] = {}
+        notes: list[str] = []
+        candidates = [self.n_pairs] if self.n_pairs is not None else list(range(0, self.max_pairs + 1))
+        for k in candidates:
+            init, why = _init_from_sk(frf, k)
+            if init is None:
+                notes.append(f"{k} pair(s): SK start rejected ({why})")
+                continue
+            fits[k] = ml_fit(frf, init, fit_delay=self.fit_delay)
+        # nested starts: grow a pair where the whitened residual is largest, or drop a cancelling pair,
+        # and keep whichever fit of each order explains the data better (guards against local minima)
+        for k in candidates:
+            if k - 1 in fits:
+                for init in _grown(fits[k - 1].model, frf):
+                    fit = ml_fit(frf, init, fit_delay=self.fit_delay)
+                    if k not in fits or fit.chi2 < fits[k].chi2 * (1 - 1e-9):
+                        fits[k] = fit
+        for k in sorted(candidates, reverse=True):
+            if k in fits and k - 1 in candidates and fits[k].model.robot_pairs:
+                for init in _shrunk(fits[k].model):
+                    fit = ml_fit(frf, init, fit_delay=self.fit_delay)
+                    if k - 1 not in fits or fit.chi2 < fits[k - 1].chi2 * (1 - 1e-9):
+                        fits[k - 1] = fit
+        for k, fit in fits.items():
+            if not fit.success:
+                notes.append(f"{k} pair(s): ML did not converge")
+        if not fits:
+            raise SysidError("no model order could be fitted: " + "; ".join(notes) +
+                             ". Check the band, the excitation level and the coherence.")
+        self.fits_ = fits
+        nd = fits[min(fits)].model.delay_s * fs_hz
+        self.stabilization_ = stabilization_diagram(frf, delay_samples=nd)
+        stable_f = self.stabilization_.stable_frequencies()
+        bic = {k: f.bic(frf.f_hz.size) for k, f in fits.items()}
+        chosen = min(bic, key=bic.get)
+        # a pair whose pole and zero coincide within 3 sigma is not supported by the data
+        while chosen > 0 and _insignificant_pair(fits[chosen].model) and (chosen - 1) in fits:
+            notes.append(f"{chosen} pair(s): a pole-zero pair cancels within 3 sigma; dropped")
+            chosen -= 1
+        model = fits[chosen].model
+        support = [p for p in ([model.platform.f_hz] + [q.pole_f_hz for q in model.robot_pairs])
+                   if stable_f.size and np.min(np.abs(stable_f - p) / p) < 0.02]
+        n_modes = 1 + chosen
+        self.order_ = chosen
+        self.order_reason_ = (
+            f"{chosen} robot pair(s) (model order {2 * n_modes} poles / {2 * chosen} zeros): lowest BIC among "
+            + ", ".join(f"{k} pair(s) BIC {bic[k]:.1f} (chi2/dof {fits[k].reduced_chi2:.2f})" for k in sorted(bic))
+            + f"; {len(support)} of its {n_modes} poles are stable in the stabilization diagram"
+            + ("; " + "; ".join(notes) if notes else "")
+        )
+        if len(support) < n_modes:
+            self._warn(f"only {len(support)} of the {n_modes} fitted poles are stable in the stabilization diagram")
+        if fits[chosen].reduced_chi2 > 4.0:
+            self._warn(f"the chosen model leaves chi2/dof = {fits[chosen].reduced_chi2:.1f} (> 4): unmodelled "
+                       "dynamics or underestimated noise; standard deviations are inflated accordingly")
+        self.model_ = model
+        self.validation_: Validation | None = None
+        if n_hold > 0:
+            try:
+                dec = max(1, int(fs_hz // (20 * max(self.band_hz_[1], 1.0))))
+                self.validation_ = validate(model, u, y, float(fs_hz), slice(n - n_hold, n), max_lag=self.max_lag,
+                                            decimate=dec)
+            except SysidError as exc:
+                self._warn(f"validation skipped: {exc}")
+        return self
+
+
+def _with_gain_refit(model: DofModel, frf: Frf) -> DofModel:
+    G = model.frequency_response(frf.f_hz) / model.platform.gain
+    w2 = 1.0 / frf.var
+    K = float(np.real(np.sum(w2 * np.conj(G) * frf.H)) / np.sum(w2 * np.abs(G) ** 2))
+    p = model.platform
+    return DofModel(PlatformMode(p.f_hz, p.zeta, abs(K) if K != 0 else p.gain), model.robot_pairs, model.delay_s)
+
+
+def _grown(model: DofModel, frf: Frf) -> list[DofModel]:
+    """Start values with one more pair, placed where the whitened residual of ``model`` peaks."""
+    r = np.abs(frf.H - model.frequency_response(frf.f_hz)) / np.sqrt(frf.var)
+    r = np.convolve(r, np.ones(3) / 3, mode="same")
+    f0 = float(frf.f_hz[int(np.argmax(r))])
+    out = []
+    for a, b in ((0.97, 1.03), (1.03, 0.97)):
+        pair = RobotPair(pole_f_hz=f0 * a, pole_zeta=0.02, zero_f_hz=f0 * b, zero_zeta=0.02)
+        p = model.platform
+        plat = PlatformMode(p.f_hz, max(p.zeta, 1e-4), p.gain)
+        out.append(_with_gain_refit(DofModel(plat, model.robot_pairs + (pair,), model.delay_s), frf))
+    return out
+
+
+def _shrunk(model: DofModel) -> list[DofModel]:
+    """Start values with one pair fewer (each pair removed in turn)."""
+    pairs = model.robot_pairs
+    p = model.platform
+    plat = PlatformMode(p.f_hz, max(p.zeta, 1e-4), p.gain)
+    return [DofModel(plat, pairs[:i] + pairs[i + 1 :], model.delay_s) for i in range(len(pairs))]
+
+
+def _subset(frf: Frf, mask: np.ndarray) -> Frf:
+    from dataclasses import replace
+
+    return replace(frf, f_hz=frf.f_hz[mask], H=frf.H[mask], var=frf.var[mask], coherence=frf.coherence[mask],
+                   u_power=frf.u_power[mask])
+
+
+def _insignificant_pair(model: DofModel) -> bool:
+    for p in model.robot_pairs:
+        sd = math.hypot(p.pole_f_hz_std, p.zero_f_hz_std)
+        if math.isfinite(sd) and abs(p.pole_f_hz - p.zero_f_hz) < 3 * sd:
+            return True
+    return False

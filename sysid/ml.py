@@ -1,0 +1,213 @@
+"""Maximum-likelihood refinement of the physical plant model on an FRF with known line variances.
+
+The model of one DOF (see :mod:`sysid.model`)
+
+    P(s) = K w_p^2/(s^2 + 2 z_p w_p s + w_p^2) prod_k (w_k^2/v_k^2)(s^2 + 2 z_zk v_k s + v_k^2)
+                                                       /(s^2 + 2 z_pk w_k s + w_k^2)  exp(-s T_d)
+
+sampled with a zero-order-hold input (an extra half-sample lag ``exp(-s T/2)``), is fitted by minimising the (frequency-domain) negative log-likelihood for circular complex
+Gaussian FRF errors with the measured variances ``sigma_k^2``:
+
+    V(theta) = sum_k |P(j w_k; theta) - H_k|^2 / sigma_k^2
+
+over ``theta = [ln K, ln f_p, ln z_p, (ln f_pk, ln z_pk, ln f_zk, ln z_zk)_k, T_d / T]``; the log
+parameterization keeps every frequency and damping positive (the fit cannot be unstable). The
+parameter covariance is ``(J^T J)^-1`` of the whitened residuals, inflated by ``V / (2n - p)``
+when the fit is worse than the noise explains.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from sysid.errors import SysidError
+from sysid.frf import Frf
+from sysid.model import DofModel, PlatformMode, RobotPair
+
+__all__ = ["MlFit", "ml_fit", "model_response", "pack", "label_pairs"]
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True, eq=False)
+class MlFit:
+    """Result of :func:`ml_fit`.
+
+    Attributes
+    ----------
+    model : DofModel
+        The fitted DOF with a standard deviation for every quantity.
+    theta : ndarray, shape (p,)
+        Fitted parameter vector.
+    cov : ndarray, shape (p, p)
+        Parameter covariance (already inflated by ``max(1, chi2 / dof)``).
+    chi2 : float
+        ``V(theta)`` at the optimum.
+    dof : int
+        ``2 n_lines - p``.
+    n_pairs : int
+        Number of robot pole-zero pairs.
+    success : bool
+        Optimizer convergence flag.
+    """
+
+    model: DofModel
+    theta: np.ndarray
+    cov: np.ndarray
+    chi2: float
+    dof: int
+    n_pairs: int
+    success: bool
+
+    @property
+    def reduced_chi2(self) -> float:
+        """``chi2 / dof`` (about 1 when the model explains the data down to its noise)."""
+        return self.chi2 / max(self.dof, 1)
+
+    def bic(self, n_lines: int) -> float:
+        """Bayesian information criterion ``chi2 + p ln(2 n_lines)``."""
+        return self.chi2 + self.theta.size * math.log(2 * n_lines)
+
+
+def pack(model: DofModel, dt: float) -> np.ndarray:
+    """Parameter vector of ``model`` (delay in samples of ``dt``)."""
+    p = model.platform
+    th = [math.log(p.gain), math.log(p.f_hz), math.log(max(p.zeta, 1e-6))]
+    for r in model.robot_pairs:
+        th += [math.log(r.pole_f_hz), math.log(max(r.pole_zeta, 1e-6)), math.log(r.zero_f_hz),
+               math.log(max(r.zero_zeta, 1e-6))]
+    th.append(model.delay_s / dt)
+    return np.asarray(th)
+
+
+def model_response(theta: np.ndarray, f_hz: np.ndarray, dt: float) -> np.ndarray:
+    """``P(j 2 pi f; theta)`` for the parameter vector of :func:`pack`."""
+    s = 1j * TWO_PI * f_hz
+    theta = np.concatenate([np.clip(theta[:-1], -40.0, 40.0), theta[-1:]])  # trial steps may wander far
+    K, wp, zp = math.exp(theta[0]), TWO_PI * math.exp(theta[1]), math.exp(theta[2])
+    H = K * wp**2 / (s**2 + 2.0 * zp * wp * s + wp**2)
+    n_pairs = (theta.size - 4) // 4
+    for k in range(n_pairs):
+        lf_p, lz_p, lf_z, lz_z = theta[3 + 4 * k : 7 + 4 * k]
+        w, v = TWO_PI * math.exp(lf_p), TWO_PI * math.exp(lf_z)
+        zpk, zzk = math.exp(lz_p), math.exp(lz_z)
+        H = H * (w**2 / v**2) * (s**2 + 2.0 * zzk * v * s + v**2) / (s**2 + 2.0 * zpk * w * s + w**2)
+    # sampled data with a zero-order-hold input: ZOH(P)(e^{jwT}) ~ P(jw) e^{-jwT/2} (half-sample lag)
+    return H * np.exp(-s * (theta[-1] + 0.5) * dt)
+
+
+def label_pairs(poles: list[tuple[float, float]], zeros: list[tuple[float, float]]) -> int:
+    """Index of the pole that is the platform mode: the one left over when every zero takes its nearest pole.
+
+    ``poles``/``zeros`` are ``(f_hz, zeta)`` lists with ``len(poles) == len(zeros) + 1``; the
+    assignment minimising the summed ``|ln(f_pole / f_zero)|`` over sorted pairings is chosen.
+    """
+    best, best_cost = 0, math.inf
+    zs = sorted(z[0] for z in zeros)
+    for i in range(len(poles)):
+        rest = sorted(p[0] for j, p in enumerate(poles) if j != i)
+        cost = sum(abs(math.log(a / b)) for a, b in zip(rest, zs))
+        if cost < best_cost:
+            best, best_cost = i, cost
+    return best
+
+
+def _unpack(theta: np.ndarray, cov: np.ndarray, dt: float) -> DofModel:
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    e = np.exp(theta[:-1])
+    n_pairs = (theta.size - 4) // 4
+    poles = [(e[1], e[2], sd[1], sd[2])] + [(e[3 + 4 * k], e[4 + 4 * k], sd[3 + 4 * k], sd[4 + 4 * k])
+                                             for k in range(n_pairs)]
+    zeros = [(e[5 + 4 * k], e[6 + 4 * k], sd[5 + 4 * k], sd[6 + 4 * k]) for k in range(n_pairs)]
+    ip = label_pairs([p[:2] for p in poles], [z[:2] for z in zeros])
+    plat = poles[ip]
+    rest = sorted((p for j, p in enumerate(poles) if j != ip), key=lambda p: p[0])
+    zs = sorted(zeros, key=lambda z: z[0])
+    # the static gain is label-invariant (each pair has unit static gain), so K stays as fitted
+    platform = PlatformMode(
+        f_hz=float(plat[0]), zeta=float(plat[1]), gain=float(e[0]),
+        f_hz_std=float(plat[0] * plat[2]), zeta_std=float(plat[1] * plat[3]), gain_std=float(e[0] * sd[0]),
+    )
+    pairs = tuple(
+        RobotPair(pole_f_hz=float(p[0]), pole_zeta=float(p[1]), zero_f_hz=float(z[0]), zero_zeta=float(z[1]),
+                  pole_f_hz_std=float(p[0] * p[2]), pole_zeta_std=float(p[1] * p[3]),
+                  zero_f_hz_std=float(z[0] * z[2]), zero_zeta_std=float(z[1] * z[3]))
+        for p, z in zip(rest, zs)
+    )
+    return DofModel(platform, pairs, delay_s=float(max(theta[-1], 0.0) * dt), delay_s_std=float(sd[-1] * dt))
+
+
+def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_samples: float = 20.0) -> MlFit:
+    """Maximum-likelihood fit of the physical DOF model to ``frf`` starting from ``init``.
+
+    Parameters
+    ----------
+    frf : Frf
+        Measured FRF with line variances (already cut to the fit band).
+    init : DofModel
+        Start values; its number of robot pairs fixes the order.
+    fit_delay : bool
+        Estimate the delay (else keep ``init.delay_s``).
+    max_delay_samples : float
+        Upper bound of the delay [samples].
+
+    Returns
+    -------
+    MlFit
+    """
+    dt = 1.0 / frf.fs_hz
+    f = frf.f_hz
+    H = frf.H
+    finite = np.isfinite(frf.var) & (frf.var > 0)
+    if np.count_nonzero(finite) < 4 * len(init.robot_pairs) + 4:
+        raise SysidError(
+            f"ML fit with {len(init.robot_pairs)} robot pair(s) needs at least {4 * len(init.robot_pairs) + 4} "
+            f"lines with a finite variance; found {int(np.count_nonzero(finite))}"
+        )
+    f, H, inv_sd = f[finite], H[finite], 1.0 / np.sqrt(frf.var[finite] / 2.0)
+    th0 = pack(init, dt)
+    free = np.ones(th0.size, dtype=bool)
+    if not fit_delay:
+        free[-1] = False
+
+    def full(x: np.ndarray) -> np.ndarray:
+        th = th0.copy()
+        th[free] = x
+        return th
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        e = (model_response(full(x), f, dt) - H) * inv_sd
+        return np.concatenate([e.real, e.imag])
+
+    # bounds: frequencies within a decade of the band, damping in [1e-5, 2], gain within e^+-40
+    lo = np.full(th0.size, -40.0)
+    hi = np.full(th0.size, 40.0)
+    f_idx = [1] + [3 + 4 * k for k in range(len(init.robot_pairs))] + [5 + 4 * k for k in range(len(init.robot_pairs))]
+    z_idx = [2] + [4 + 4 * k for k in range(len(init.robot_pairs))] + [6 + 4 * k for k in range(len(init.robot_pairs))]
+    lo[f_idx], hi[f_idx] = math.log(0.1 * f.min()), math.log(10.0 * f.max())
+    lo[z_idx], hi[z_idx] = math.log(1e-5), math.log(2.0)
+    th0 = np.clip(th0, lo + 1e-6, hi - 1e-6)
+    # the delay may go slightly below 0 so an undelayed plant is not estimated on the bound
+    lo[-1], hi[-1] = -0.5, max_delay_samples
+    x0 = np.clip(th0[free], lo[free] + 1e-9, hi[free] - 1e-9)
+    sol = scipy.optimize.least_squares(resid, x0, bounds=(lo[free], hi[free]), method="trf", x_scale="jac",
+                                       xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
+    theta = full(sol.x)
+    chi2 = float(2.0 * sol.cost)
+    dof = 2 * f.size - int(free.sum())
+    J = sol.jac
+    try:
+        cov_free = np.linalg.pinv(J.T @ J)
+    except np.linalg.LinAlgError:  # pragma: no cover - pinv is robust
+        cov_free = np.full((free.sum(), free.sum()), np.nan)
+    cov_free *= max(1.0, chi2 / max(dof, 1))
+    cov = np.zeros((th0.size, th0.size))
+    cov[np.ix_(free, free)] = cov_free
+    if not fit_delay:
+        cov[-1, -1] = np.nan
+    return MlFit(model=_unpack(theta, np.nan_to_num(cov, nan=0.0) if fit_delay else cov, dt), theta=theta,
+                 cov=cov, chi2=chi2, dof=dof, n_pairs=len(init.robot_pairs), success=bool(sol.success))

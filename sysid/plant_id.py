@@ -1,0 +1,156 @@
+"""Two-DOF identification from an ESU stabilizer frame (or a log) to a :class:`PlantModel`."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from sysid.coordinates import currents_to_dof_forces, sensors_to_dof
+from sysid.errors import SysidError
+from sysid.identify import DofIdentifier
+from sysid.model import PlantModel, Provenance
+
+__all__ = ["PlantIdentifier", "dof_signals", "excitation_for", "DOFS"]
+
+DOFS = ("tau", "phi")
+
+#: unit modes (docs/interfaces.md)
+MODE_IDENT_OPEN, MODE_IDENT_CLOSED = 2, 3
+
+
+def dof_signals(frame, *, d_m: float, actuator_arm_m: float, force_constant_n_per_a,
+                current: str = "i_des") -> dict[str, np.ndarray]:
+    """DOF coordinates of a stabilizer frame: ``tau, phi`` (eq. 2), ``u_tau, u_phi`` and excitations ``r_tau, r_phi``.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame or mapping of arrays
+        Columns ``x_l, x_r, i_des_l, i_des_r`` (or ``i_meas_*``), optionally ``exc_l, exc_r``.
+    d_m, actuator_arm_m : float
+        Sensor spacing and actuator arm [m].
+    force_constant_n_per_a : float or (float, float)
+        Force constants [N/A].
+    current : {"i_des", "i_meas"}
+        Which current is the input (desired currents are noise-free; measured ones include the
+        current loop).
+    """
+    need = ["x_l", "x_r", f"{current}_l", f"{current}_r"]
+    missing = [c for c in need if c not in frame]
+    if missing:
+        raise SysidError(f"the stabilizer data lacks columns {missing}; found {list(frame.keys())}. "
+                         "Expected the /esu/stabilizer channel of docs/interfaces.md")
+    tau, phi = sensors_to_dof(np.asarray(frame["x_l"], float), np.asarray(frame["x_r"], float), d_m)
+    u_tau, u_phi = currents_to_dof_forces(np.asarray(frame[f"{current}_l"], float),
+                                          np.asarray(frame[f"{current}_r"], float), actuator_arm_m,
+                                          force_constant_n_per_a)
+    out = {"tau": tau, "phi": phi, "u_tau": u_tau, "u_phi": u_phi}
+    if "exc_l" in frame and "exc_r" in frame:
+        out["r_tau"], out["r_phi"] = currents_to_dof_forces(np.asarray(frame["exc_l"], float),
+                                                            np.asarray(frame["exc_r"], float), actuator_arm_m,
+                                                            force_constant_n_per_a)
+    return out
+
+
+def excitation_for(excitation: Mapping[str, Any] | None, dof: str) -> dict[str, Any] | None:
+    """The excitation description that applies to ``dof``.
+
+    Accepts one description for both DOF (has ``kind``) or ``{"tau": {...}, "phi": {...}}``.
+    """
+    if not excitation:
+        return None
+    if "kind" in excitation:
+        return dict(excitation)
+    sub = excitation.get(dof)
+    return dict(sub) if sub else None
+
+
+class PlantIdentifier:
+    """Identify both DOF of the unit from stabilizer data.
+
+    Parameters
+    ----------
+    band_hz : (float, float)
+        Fit band [Hz] for both DOF.
+    current : {"i_des", "i_meas"}
+        Current used as input.
+    closed_loop : bool or None
+        ``None``: decide from the frame's ``mode`` column (3 = ``ident_closed``).
+    **dof_params
+        Passed to :class:`DofIdentifier` (``n_pairs``, ``max_pairs``, ``estimator``, ``settle_s``...).
+
+    Attributes
+    ----------
+    model_ : PlantModel
+    dof_ : dict of str to DofIdentifier
+        The fitted per-DOF identifiers (FRFs, candidate fits, validation, warnings).
+    warnings_ : list of str
+    """
+
+    def __init__(self, *, band_hz: tuple[float, float] = (4.0, 60.0), current: str = "i_des",
+                 closed_loop: bool | None = None, **dof_params: Any) -> None:
+        self.band_hz = band_hz
+        self.current = current
+        self.closed_loop = closed_loop
+        self.dof_params = dof_params
+
+    def fit(self, frame, *, fs_hz: float, d_m: float = 0.06, actuator_arm_m: float = 0.03,
+            force_constant_n_per_a=10.0, excitation: Mapping[str, Any] | None = None,
+            controller_frf: Mapping[str, Any] | None = None, sources: tuple[str, ...] = ()) -> "PlantIdentifier":
+        """Fit both DOF.
+
+        Parameters
+        ----------
+        frame : pandas.DataFrame or mapping of arrays
+            The 5 kHz stabilizer samples (columns of ``/esu/stabilizer``).
+        fs_hz : float
+            Sample rate [Hz].
+        excitation : dict, optional
+            Excitation description (one for both DOF, or per DOF under ``tau``/``phi``).
+        controller_frf : dict, optional
+            Per DOF the known controller response (for ``estimator="indirect"``).
+        sources : tuple of str
+            Names of the data (for the provenance).
+        """
+        sig = dof_signals(frame, d_m=d_m, actuator_arm_m=actuator_arm_m, force_constant_n_per_a=force_constant_n_per_a,
+                          current=self.current)
+        closed = self.closed_loop
+        if closed is None:
+            modes = np.asarray(frame["mode"]) if "mode" in frame else np.zeros(0)
+            closed = bool(modes.size and np.mean(modes == MODE_IDENT_CLOSED) > 0.5)
+        self.closed_loop_ = closed
+        self.dof_: dict[str, DofIdentifier] = {}
+        self.warnings_: list[str] = []
+        models = {}
+        for dof in DOFS:
+            exc = excitation_for(excitation, dof)
+            r = sig.get(f"r_{dof}")
+            if r is not None and not np.any(r):
+                r = None
+            if closed and r is None:
+                raise SysidError(f"closed-loop data but no excitation in exc_l/exc_r for {dof}: the closed-loop "
+                                 "estimators need the injected excitation")
+            params = dict(self.dof_params)
+            idf = DofIdentifier(band_hz=self.band_hz, **params)
+            try:
+                idf.fit(sig[f"u_{dof}"], sig[dof], fs_hz, excitation=exc, r=r if closed else None,
+                        controller_frf=(controller_frf or {}).get(dof))
+            except SysidError as exc_:
+                raise SysidError(f"{dof}: {exc_}") from exc_
+            self.dof_[dof] = idf
+            self.warnings_ += [f"{dof}: {w}" for w in idf.warnings_]
+            models[dof] = idf.model_
+        t, p = self.dof_["tau"], self.dof_["phi"]
+        nr = [d.validation_.nrmse_percent for d in (t, p) if d.validation_ is not None]
+        prov = Provenance(
+            sources=tuple(sources),
+            band_hz=(min(t.band_hz_[0], p.band_hz_[0]), max(t.band_hz_[1], p.band_hz_[1])),
+            method=f"{t.estimator_} FRF + SK start + ML fit ({'closed' if closed else 'open'} loop)",
+            order=int(max(t.order_, p.order_)),
+            order_reason=f"tau: {t.order_reason_} | phi: {p.order_reason_}",
+            fit_nrmse_percent=float(max(nr)) if nr else math.nan,
+            notes=tuple(self.warnings_),
+        )
+        self.model_ = PlantModel(models["tau"], models["phi"], prov)
+        return self

@@ -1,0 +1,124 @@
+"""FRF estimators against the exact ZOH frequency response and closed-form noise effects."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sysid import (
+    DofModel,
+    PlatformMode,
+    RobotPair,
+    SysidError,
+    currents_to_dof_forces,
+    dof_forces_to_currents,
+    frf_periodic,
+    frf_welch,
+    frf_welch_matrix,
+    multisine,
+    sensors_to_dof,
+)
+from sysid.synthetic import simulate_open_loop
+
+FS = 5000.0
+# a well-damped plant so transients die within the first period
+PLANT = DofModel(PlatformMode(22.0, 0.05, 2.6e-4), (RobotPair(13.0, 0.05, 14.0, 0.05),))
+
+
+def exact_zoh_frf(model: DofModel, f_hz: np.ndarray) -> np.ndarray:
+    """``C (zI - A)^-1 B + D`` at ``z = exp(j w T)`` of the ZOH-discretised model (independent of sysid.frf)."""
+    ss = model.to_discrete(FS)
+    z = np.exp(2j * math.pi * np.asarray(f_hz) / FS)
+    n = ss.A.shape[0]
+    return np.array([(ss.C @ np.linalg.solve(zk * np.eye(n) - ss.A, ss.B) + ss.D)[0, 0] for zk in z])
+
+
+def test_periodic_frf_is_exact_without_noise():
+    exc = multisine(FS, 1.0, 8, 2.0, 100.0)
+    y = simulate_open_loop(PLANT, exc.signal, FS, np.random.default_rng(0))
+    frf = frf_periodic(exc.signal, y, FS, exc.description["period_samples"], lines=exc.description["lines"],
+                       discard_periods=4)
+    assert frf.n_avg == 4 and frf.f_hz[0] == 2.0
+    np.testing.assert_allclose(frf.H, exact_zoh_frf(PLANT, frf.f_hz), rtol=1e-6)
+
+
+def test_periodic_frf_variance_matches_the_spread_over_seeds():
+    exc = multisine(FS, 0.5, 10, 5.0, 60.0)
+    y0 = simulate_open_loop(PLANT, exc.signal, FS, np.random.default_rng(0))
+    ratios = []
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        y = y0 + 2e-6 * rng.standard_normal(y0.size)
+        frf = frf_periodic(exc.signal, y, FS, 2500, discard_periods=2)
+        ratios.append(np.abs(frf.H - exact_zoh_frf(PLANT, frf.f_hz)) ** 2 / frf.var)
+    # |H_hat - H|^2 ~ var chi2_2 / 2 and var_hat ~ var chi2_2(P-1) / (2 (P-1)), independent (Gaussian),
+    # so E[|H_hat - H|^2 / var_hat] = (P - 1) / (P - 2) = 7/6 for P = 8 periods (closed form)
+    assert np.mean(ratios) == pytest.approx(7.0 / 6.0, rel=0.05)
+
+
+def test_h1_h2_hv_under_input_and_output_noise():
+    rng = np.random.default_rng(4)
+    n = 200_000
+    u = rng.standard_normal(n)
+    y = simulate_open_loop(PLANT, u, FS, rng)
+    H0 = lambda f: exact_zoh_frf(PLANT, f)  # noqa: E731
+    # noise-free: every estimator is exact up to window leakage (largest at the anti-resonance)
+    for est in ("H1", "H2", "Hv"):
+        frf = frf_welch(u, y, FS, nperseg=25_000, estimator=est).band(5, 100)
+        rel = np.abs(frf.H / H0(frf.f_hz) - 1)
+        assert np.median(rel) < 0.005 and np.quantile(rel, 0.95) < 0.03
+    # white input-measurement noise of variance s2: H1 = H0 / (1 + s2 / Suu) (closed form), H2 unbiased
+    s2 = 0.25
+    um = u + math.sqrt(s2) * rng.standard_normal(n)
+    h1 = frf_welch(um, y, FS, nperseg=10_000, estimator="H1").band(5, 100)
+    h2 = frf_welch(um, y, FS, nperseg=10_000, estimator="H2").band(5, 100)
+    np.testing.assert_allclose(np.median(np.abs(h1.H / H0(h1.f_hz))), 1 / (1 + s2), rtol=0.02)
+    np.testing.assert_allclose(np.median(np.abs(h2.H / H0(h2.f_hz))), 1.0, rtol=0.02)
+    assert np.median(h1.coherence) < 0.85
+
+
+def test_welch_matrix_recovers_the_2x2_actuator_frf():
+    rng = np.random.default_rng(5)
+    n = 150_000
+    i_l, i_r = rng.standard_normal(n), rng.standard_normal(n)
+    u_tau, u_phi = currents_to_dof_forces(i_l, i_r, 0.03, 10.0)
+    phi_plant = DofModel(PlatformMode(25.0, 0.05, 0.26))
+    tau = simulate_open_loop(PLANT, u_tau, FS, rng)
+    phi = simulate_open_loop(phi_plant, u_phi, FS, rng)
+    x_l, x_r = tau + 0.03 * phi, tau - 0.03 * phi
+    f, H, coh = frf_welch_matrix(np.column_stack([i_l, i_r]), np.column_stack([x_l, x_r]), FS, nperseg=10_000)
+    m = (f > 5) & (f < 80)
+    Pt, Pp = exact_zoh_frf(PLANT, f[m]), exact_zoh_frf(phi_plant, f[m])
+    # x_l/i_l = k_f (P_tau + d/2 r_a P_phi) ... from the allocation and eq. 2 (closed form)
+    for Hij, truth in ((H[m, 0, 0], 10 * (Pt + 0.03 * 0.03 * Pp)), (H[m, 0, 1], 10 * (Pt - 0.03 * 0.03 * Pp)),
+                       (H[m, 1, 0], 10 * (Pt - 0.03 * 0.03 * Pp))):
+        # error relative to the size of the two contributions (the off-diagonal terms partly cancel)
+        rel = np.abs(Hij - truth) / (10 * (np.abs(Pt) + 0.03 * 0.03 * np.abs(Pp)))
+        assert np.median(rel) < 0.01 and np.quantile(rel, 0.9) < 0.05
+    assert np.median(coh[m]) > 0.999 and np.min(coh[m]) > 0.9
+    with pytest.raises(SysidError):
+        frf_welch_matrix(np.column_stack([i_l, i_l]), np.column_stack([x_l, x_r]), FS, nperseg=10_000)
+
+
+def test_coordinate_transforms_round_trip_and_follow_eq2():
+    rng = np.random.default_rng(0)
+    ut, up = rng.standard_normal(100), rng.standard_normal(100)
+    il, ir = dof_forces_to_currents(ut, up, 0.03, (10.0, 9.5))
+    ut2, up2 = currents_to_dof_forces(il, ir, 0.03, (10.0, 9.5))
+    np.testing.assert_allclose(ut2, ut)
+    np.testing.assert_allclose(up2, up)
+    tau, phi = sensors_to_dof(np.array([1e-3]), np.array([-1e-3]), 0.06)
+    assert tau[0] == 0.0 and phi[0] == pytest.approx(2e-3 / 0.06)
+    with pytest.raises(SysidError):
+        sensors_to_dof(np.zeros(3), np.zeros(3), -1.0)
+
+
+def test_bad_frf_input_is_refused_with_a_reason():
+    with pytest.raises(SysidError, match="2 whole periods"):
+        frf_periodic(np.ones(1000), np.ones(1000), FS, 600)
+    with pytest.raises(SysidError, match="non-finite"):
+        frf_welch(np.array([1.0, np.nan] * 100), np.ones(200), FS)
+    with pytest.raises(SysidError, match="H1"):
+        frf_welch(np.ones(2000), np.ones(2000), FS, estimator="H3")
