@@ -120,11 +120,14 @@ def _stats(topic: str, ns: np.ndarray, nominal_dt: float | None) -> ChannelStats
     n = ns.shape[0]
     if n < 2:
         return ChannelStats(topic, n, 0.0, float("nan"), float("nan"), float("nan"), float("nan"))
-    dt = np.diff(ns).astype(np.float64) * 1e-9
+    d = np.diff(ns)
+    dt = d.astype(np.float64) * 1e-9
     duration = float(ns[-1] - ns[0]) * 1e-9
     med = float(np.median(dt))
     ref = nominal_dt or med
-    regular = dt[(dt > 0.5 * ref) & (dt < 1.5 * ref)]
+    sel = (dt > 0.5 * ref) & (dt < 1.5 * ref)
+    # std from integer ns deviations, so a perfectly regular stream gives exactly 0
+    regular = (d[sel] - int(np.median(d))).astype(np.float64) * 1e-9
     return ChannelStats(
         topic=topic,
         n=n,

@@ -323,7 +323,8 @@ def read_log(
                 f"{path}: expected channel(s) {missing}; the log has {have or 'no channels'}. "
                 "Ask for one of these topics."
             )
-    findings = _loss_findings(path, losses, plan, t0, salvage)
+    ends = [int(df["log_time_ns"].max()) for df in frames.values() if len(df)]
+    findings = _loss_findings(path, losses, plan, t0, salvage, max(ends) if ends else None)
     checks = run_checks(frames, config, extra=tuple(findings))
     return Log(path=str(path), topics=frames, config=config, truth=truth, metadata=metadata,
                checks=checks, channels=infos, start_time_ns=t0)
@@ -356,14 +357,15 @@ def _frames(plan: FilePlan, decoder: _Decoder, t0: int) -> tuple[dict, dict]:
     return frames, infos
 
 
-def _loss_findings(path: Any, losses: list[Loss], plan: FilePlan, t0: int, salvage: bool) -> list[Finding]:
+def _loss_findings(path: Any, losses: list[Loss], plan: FilePlan, t0: int, salvage: bool,
+                   last_read: int | None) -> list[Finding]:
     findings = []
-    last_good = max((r.end_time for r in plan.chunks), default=None)
     for loss in losses:
         if loss.kind == "truncated":
+            upto = "nothing read" if last_read is None else f"data read up to t = {_fmt_time(last_read, t0)}"
             msg = (f"{path}: truncated or damaged at byte {loss.file_offset} of {plan.file_size}: "
                    f"{loss.lost_bytes} bytes ({loss.lost_bytes / max(plan.file_size, 1):.1%}) after the last "
-                   f"complete chunk lost; data read up to log time {_fmt_time(last_good, t0)}. ({loss.message})")
+                   f"complete chunk lost; {upto}. ({loss.message})")
         elif loss.kind == "damaged_chunk":
             msg = f"{path}: damaged chunk: {loss.message}"
         else:
