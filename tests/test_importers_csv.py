@@ -105,3 +105,19 @@ def test_several_modes_take_the_most_common_and_are_noted(tmp_path):
     assert log.config["mode"] == "stabilizing"
     np.testing.assert_array_equal(log.stabilizer["mode"].to_numpy(), [1] * 7 + [3] * 3)
     assert log.record.notes == ("several modes in the record: {'stabilizing': 7, 'ident_closed': 3}",)
+
+
+def test_iso_datetime_time_column_gives_the_start_time(tmp_path):
+    import pandas as pd
+
+    start = pd.Timestamp("2026-12-12T10:00:00.000100Z")
+    stamps = [(start + pd.Timedelta(microseconds=200 * k)).strftime("%Y-%m-%dT%H:%M:%S.%fZ") for k in range(6)]
+    rows = "\n".join(f"{ts},{k},{-k}" for k, ts in enumerate(stamps))
+    path = tmp_path / "dt.csv"
+    path.write_text("time,x_l [um],x_r [um]\n" + rows + "\n", encoding="utf-8")
+    log = import_file(path, options=ImportOptions(mode="off"))
+    st = log.stabilizer
+    assert log.config["start_time_ns"] == start.value
+    np.testing.assert_array_equal(st["log_time_ns"].to_numpy(), start.value + 200_000 * np.arange(6))
+    np.testing.assert_allclose(st["x_r"].to_numpy(), -1e-6 * np.arange(6), rtol=RTOL)
+    assert log.record.conversions[0].unit.startswith("ISO 8601")

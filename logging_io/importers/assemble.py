@@ -70,6 +70,7 @@ class _Column:
     values: np.ndarray
     conversion: FieldConversion
     timebase: str | None
+    start_ns: int | None = None  # absolute time of the first sample, for date-time columns
 
 
 def _last_component(name: str) -> str:
@@ -178,6 +179,27 @@ def _integer_valued(col: _Column, fld: str, low: int, high: float) -> np.ndarray
     return v
 
 
+def _datetime_time(table: SourceTable, src: FieldSource, channel: str) -> _Column | None:
+    """A time column of ISO 8601 date-times as seconds since its first value, or ``None``.
+
+    The first value's absolute time [ns] is kept as the conversion's ``start_ns``; date-times
+    without a zone are taken as UTC (recorded in the conversion's unit).
+    """
+    raw = table.signals[src.column].values
+    if raw.dtype.kind not in "OUS" or raw.size == 0 or not isinstance(raw[0], str) or "-" not in raw[0]:
+        return None
+    try:
+        stamps = pd.to_datetime(pd.Series(raw), format="ISO8601", utc=True)
+    except (ValueError, TypeError):
+        return None
+    ns = stamps.to_numpy(dtype="datetime64[ns]").astype(np.int64)
+    zone = "converted to UTC" if pd.Timestamp(raw[0]).tzinfo is not None else "no zone given, taken as UTC"
+    # t = (ns - ns_0) * 1e-9 [s]: exact to the ns for records shorter than ~100 days
+    values = (ns - ns[0]).astype(np.float64) * 1e-9
+    conv = FieldConversion(TIME_FIELD, channel, src.column, f"ISO 8601 date-time, {zone}", "s", 1.0, 1.0)
+    return _Column(values, conv, None, int(ns[0]))
+
+
 def _channel_time(table: SourceTable, mapping: ColumnMapping, cols: Mapping[str, _Column], channel: str) -> _Column:
     bases = {c.timebase for c in cols.values()}
     if len(bases) > 1:
@@ -199,7 +221,7 @@ def _channel_time(table: SourceTable, mapping: ColumnMapping, cols: Mapping[str,
                 f"{list(table.time_candidates)}, the file has {_names(table)}. Map it, e.g. `--map t=COLUMN:s`"
             )
         src = FieldSource(names[0])
-    time = _convert(table, TIME_FIELD, src, channel)
+    time = _datetime_time(table, src, channel) or _convert(table, TIME_FIELD, src, channel)
     n = time.values.size
     for fld, col in cols.items():
         if col.values.size != n:
@@ -312,15 +334,20 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
     conversions: list[FieldConversion] = []
     converted: dict[str, dict[str, _Column]] = {}
     times: dict[str, np.ndarray] = {}
+    absolute_ns: dict[str, int] = {}
     for ch, fields in wanted.items():
         converted[ch] = {f: _convert(table, f, s, ch) for f, s in fields.items()}
         time = _channel_time(table, eff, converted[ch], ch)
         times[ch] = time.values
+        if time.start_ns is not None:
+            absolute_ns[ch] = time.start_ns
         conversions.append(time.conversion)
         conversions.extend(c.conversion for c in converted[ch].values())
 
     t0 = min(float(t[0]) for t in times.values())
-    start_ns = options.start_time_ns if options.start_time_ns is not None else (table.start_time_ns or 0)
+    # a date-time column states the start itself (all channels of a table share that column)
+    file_start = min(absolute_ns.values()) if absolute_ns else table.start_time_ns
+    start_ns = options.start_time_ns if options.start_time_ns is not None else (file_start or 0)
     filled: list[FilledField] = []
     notes: list[str] = []
     frames: dict[str, pd.DataFrame] = {}
