@@ -1,7 +1,7 @@
 """Kalman filter and smoother over the replay plant, with the robot motion as an unknown input.
 
 Per DOF, in scaled units (``scale`` = 1e6: µm or µrad, so the Riccati equation is well conditioned),
-the state is ``z = [x_T (2), d, d' T, d'' T^2]``: the transmissibility's two states driven by the
+the state is ``z = [x_T (n_T), d, d' T, d'' T^2]``: the transmissibility's states driven by the
 robot motion ``d`` at the tool, and ``d`` modelled as a white-jerk process (time derivatives scaled
 by the sample time ``T`` so all entries are in µm):
 
@@ -46,7 +46,7 @@ SCALE = 1e6
 class KalmanModel:
     """Linear Gaussian model ``z[k+1] = F z[k] + v``, ``y = H z + n`` in scaled units.
 
-    Shapes: ``F (5, 5)``, ``H (1, 5)``, ``Q (5, 5)``, ``R (1, 1)``; ``w_row (1, 5)`` extracts the
+    Shapes: ``F (n, n)``, ``H (1, n)``, ``Q (n, n)``, ``R (1, 1)`` with ``n = n_T + 3``; ``w_row (1, n)`` extracts the
     open-loop tool motion ``w = C_T x_T`` and ``d_row`` the robot motion ``d``.
     """
 
@@ -77,16 +77,18 @@ def kalman_model(dof: DofModel, fs_hz: float, q: float, r: float, *, blocked: bo
     if not (q > 0 and math.isfinite(q)) or not (r > 0 and math.isfinite(r)):
         raise ReplayInputError(f"process noise q and measurement noise r must be > 0; found q={q!r}, r={r!r}")
     T = transmissibility_discrete(dof, fs_hz)
-    F = np.zeros((5, 5))
-    F[:2, :2] = T.A
-    F[:2, 2] = T.B[:, 0]
-    F[2:, 2:] = [[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]]
-    Q = np.zeros((5, 5))
-    Q[2:, 2:] = q * np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
-    w_row = np.zeros((1, 5))
-    w_row[0, :2] = T.C[0]
-    d_row = np.zeros((1, 5))
-    d_row[0, 2] = 1.0
+    nt = T.A.shape[0]
+    n = nt + 3
+    F = np.zeros((n, n))
+    F[:nt, :nt] = T.A
+    F[:nt, nt] = T.B[:, 0]
+    F[nt:, nt:] = [[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]]
+    Q = np.zeros((n, n))
+    Q[nt:, nt:] = q * np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
+    w_row = np.zeros((1, n))
+    w_row[0, :nt] = T.C[0]
+    d_row = np.zeros((1, n))
+    d_row[0, nt] = 1.0
     H = d_row.copy() if blocked else w_row.copy()
     return KalmanModel(F, H, Q, np.array([[r]]), w_row, d_row)
 
@@ -111,7 +113,7 @@ def steady_state(km: KalmanModel) -> SteadyState:
     P = 0.5 * (P + P.T)
     S = float((km.H @ P @ km.H.T + km.R)[0, 0])
     K = P @ km.H.T / S
-    P_f = (np.eye(5) - K @ km.H) @ P
+    P_f = (np.eye(P.shape[0]) - K @ km.H) @ P
     G = np.linalg.solve(P.T, (P_f @ km.F.T).T).T  # G = P_f F' P^-1
     return SteadyState(P, P_f, K, G, S)
 
@@ -155,29 +157,33 @@ def _smoother_kernel(F, G, z_f, z_s):  # pragma: no cover - compiled
 
 
 def _initial_state(km: KalmanModel, y0: float) -> np.ndarray:
-    # at rest on the first reading: d = y0, T in its static state (x1 = d, x2 = 0)
-    z0 = np.zeros(5)
-    z0[0] = y0
-    z0[2] = y0
+    # at rest on the first reading: d = y0 and T in its static state for the input d
+    n = km.F.shape[0]
+    nt = n - 3
+    A, b = km.F[:nt, :nt], km.F[:nt, nt]
+    z0 = np.zeros(n)
+    z0[:nt] = np.linalg.solve(np.eye(nt) - A, b * y0)
+    z0[nt] = y0
     return z0
 
 
 def fixed_gain_filter(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Steady-state Kalman filter over ``y (N,)`` (scaled units).
 
-    Returns the filtered and the predicted states, both ``(N, 5)``.
+    Returns the filtered and the predicted states, both ``(N, n)``.
     """
     y = np.ascontiguousarray(np.asarray(y, dtype=float))
     if y.ndim != 1 or y.size < 2 or not np.all(np.isfinite(y)):
         raise ReplayDataError(f"a finite measurement of shape (n,) with n >= 2 expected; found shape {y.shape}")
-    z_f = np.empty((y.size, 5))
-    z_p = np.empty((y.size, 5))
+    n = km.F.shape[0]
+    z_f = np.empty((y.size, n))
+    z_p = np.empty((y.size, n))
     _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p)
     return z_f, z_p
 
 
 def fixed_gain_smoother(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> np.ndarray:
-    """Steady-state Rauch-Tung-Striebel smoother over ``y (N,)``; returns ``(N, 5)`` states."""
+    """Steady-state Rauch-Tung-Striebel smoother over ``y (N,)``; returns ``(N, n)`` states."""
     z_f, _ = fixed_gain_filter(km, ss, y)
     z_s = np.empty_like(z_f)
     _smoother_kernel(km.F, ss.G, z_f, z_s)

@@ -8,16 +8,20 @@ Per DOF the tool position (``tau`` [m] or ``phi`` [rad]) is the superposition
   robot's pole-zero pairs and the input-output delay), discretized with ZOH
   (:meth:`sysid.DofModel.to_discrete`).
 * ``d`` is the robot's motion at the tool in the same DOF (what the sensors read with the springs
-  blocked) and ``T`` the platform's transmissibility of that motion to the tool: the platform mass
-  ``m`` (:attr:`sysid.DofModel.mass`) on the spring ``k = m w_p^2`` and damper ``c = 2 zeta_p w_p m``
-  of the identified platform mode,
+  blocked) and ``T`` the platform's transmissibility of that motion to the tool. For the platform
+  alone (mass ``m`` = :attr:`sysid.DofModel.mass`, spring ``k = m w_p^2``, damper
+  ``c = 2 zeta_p w_p m`` of the identified platform mode) ``m y'' = -k (y - d) - c (y' - d')``, so
+  ``T = (c s + k) / (m s^2 + c s + k)`` (the mass cancels). With the robot's pole-zero pairs the
+  mount is the same spring on a compliant flange; for a two-mass model (robot ``M``, ``K``) the
+  exact ratio of the free tool motion to the blocked flange motion is
+  ``k ((M + m) s^2 + K) / Delta`` while ``P / P(0) = k (M s^2 + K) / Delta``, equal up to ``m / M``.
+  The replay therefore uses
 
-      m y'' = -k (y - d) - c (y' - d')   =>   T(s) = (c s + k) / (m s^2 + c s + k)
-                                                   = (2 zeta_p w_p s + w_p^2) / (s^2 + 2 zeta_p w_p s + w_p^2)
+      T(s) = (1 + 2 zeta_p s / w_p) P(s) / P(0)        (delay-free P; T(0) = 1)
 
-  (the mass cancels). ``w = T d`` is the *open-loop tool motion*: what the tool would do with the
-  actuators off. The replay needs only ``w``; the superposition neglects the reaction of the spring
-  force on the robot (second order in platform mass / robot modal mass).
+  which is the platform-only form above when there are no robot pairs (the same form as
+  ``controller.loop``'s robot-to-error transfer). ``w = T d`` is the *open-loop tool motion*: what
+  the tool would do with the actuators off; the replay needs only ``w``.
 
 All models stay in state space (never transfer-function polynomials).
 """
@@ -47,16 +51,18 @@ def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray
 
 
 def transmissibility_ss(dof: DofModel) -> StateSpaceArrays:
-    """Continuous state space of ``T(s)`` (robot motion at the tool -> tool motion), shape 2 states.
+    """Continuous state space of ``T(s)`` (robot motion at the tool -> tool motion).
 
-    Scaled section ``z'' + 2 zeta w z' + w^2 z = w^2 d`` with ``x1 = z``, ``x2 = z'/w``;
-    ``T d = z + (2 zeta / w) z' = x1 + 2 zeta x2``.
+    The states of :meth:`sysid.DofModel.to_state_space` (robot pairs, then the platform's scaled
+    section ``z'' + 2 zeta w z' + w^2 z = w^2 v`` with ``x1 = z``, ``x2 = z'/w``); the output
+    ``z + (2 zeta / w) z' = x1 + 2 zeta x2`` of the platform section has unit static gain.
     """
-    w, zeta = dof.platform.omega, dof.platform.zeta
-    A = np.array([[0.0, w], [-w, -2.0 * zeta * w]])
-    B = np.array([[0.0], [w]])
-    C = np.array([[1.0, 2.0 * zeta]])
-    return StateSpaceArrays(A, B, C, np.zeros((1, 1)), None)
+    ss = dof.to_state_space()
+    n = ss.A.shape[0]
+    C = np.zeros((1, n))
+    C[0, n - 2] = 1.0
+    C[0, n - 1] = 2.0 * dof.platform.zeta
+    return StateSpaceArrays(ss.A, ss.B, C, np.zeros((1, 1)), None)
 
 
 def transmissibility_discrete(dof: DofModel, fs_hz: float) -> StateSpaceArrays:

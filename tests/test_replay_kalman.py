@@ -9,7 +9,7 @@ import pytest
 
 from replay.disturbance import extract_disturbance
 from replay.errors import ReplayDataError, ReplayInputError
-from replay.kalman import fixed_gain_filter, fixed_gain_smoother, kalman_model, steady_state
+from replay.kalman import _initial_state, fixed_gain_filter, fixed_gain_smoother, kalman_model, steady_state
 from replay.loop import run_closed_loop, simulate_linear
 from replay.plant import loop_plant, transmissibility_discrete
 from replay.sensor import SensorModel, ar_fit, estimate_quantization, noise_floor_std
@@ -20,30 +20,31 @@ FS = 5000.0
 
 def _simulate_model(km, n, sigma, rng):
     """Draw a record from the Kalman model itself (white jerk + white measurement noise)."""
-    z = np.zeros(5)
-    L = np.linalg.cholesky(km.Q[2:, 2:])
+    z = np.zeros(km.F.shape[0])
+    L = np.linalg.cholesky(km.Q[-3:, -3:])
     y = np.empty(n)
     for k in range(n):
         y[k] = km.H[0] @ z + sigma * rng.standard_normal()
         z = km.F @ z
-        z[2:] += L @ rng.standard_normal(3)
+        z[-3:] += L @ rng.standard_normal(3)
     return y
 
 
-@pytest.mark.parametrize("blocked,k0", [(False, 1000), (True, 3000)])
+@pytest.mark.parametrize("blocked,k0", [(False, 6000), (True, 3000)])
 def test_fixed_gain_filter_and_smoother_match_filterpy_after_transient(blocked, k0):
     filterpy = pytest.importorskip("filterpy.kalman")
     dof = PlantModel.nominal().tau
     km = kalman_model(dof, FS, q=1e-6, r=25.0, blocked=blocked)
     ss = steady_state(km)
-    n = 8000
+    n = 11000
     y = _simulate_model(km, n, 5.0, np.random.default_rng(0))
     z_f, _ = fixed_gain_filter(km, ss, y)
     z_s = fixed_gain_smoother(km, ss, y)
-    kf = filterpy.KalmanFilter(dim_x=5, dim_z=1)
+    nx = km.F.shape[0]
+    kf = filterpy.KalmanFilter(dim_x=nx, dim_z=1)
     kf.F, kf.H, kf.Q, kf.R = km.F, km.H, km.Q, km.R
-    kf.x = np.zeros((5, 1)); kf.x[0] = kf.x[2] = y[0]
-    kf.P = np.eye(5) * 1e4
+    kf.x = _initial_state(km, y[0])[:, None]
+    kf.P = np.eye(nx) * 1e4
     mu, cov, _, _ = kf.batch_filter(y.reshape(-1, 1, 1))  # filterpy 2.0.0 needs (n, dim_z, 1)
     xs, _, _, _ = filterpy.rts_smoother(mu, cov, np.repeat(km.F[None], n, 0), np.repeat(km.Q[None], n, 0))
     mu, xs = mu[:, :, 0], xs[:, :, 0]

@@ -119,16 +119,31 @@ def test_linear_loop_matches_python_control_sensitivity(f_hz):
     assert np.max(np.abs(out.y_true[:, 1])) == 0.0  # tau motion does not leak into phi
 
 
-def test_transmissibility_static_gain_and_resonance():
-    model = PlantModel.nominal()
-    ss = transmissibility_discrete(model.tau, FS)
-    f = np.array([0.0, model.tau.platform.f_hz])
-    z = np.exp(2j * math.pi * f / FS)
-    h = np.array([(ss.C @ np.linalg.solve(zk * np.eye(2) - ss.A, ss.B))[0, 0] for zk in z])
-    zeta = model.tau.platform.zeta
+def _discrete_response(ss, f):
+    z = np.exp(2j * math.pi * np.asarray(f) / FS)
+    n = ss.A.shape[0]
+    return np.array([(ss.C @ np.linalg.solve(zk * np.eye(n) - ss.A, ss.B))[0, 0] for zk in z])
+
+
+def test_transmissibility_of_a_bare_platform_matches_closed_form():
+    from sysid.model import DofModel, PlatformMode
+
+    dof = DofModel(PlatformMode(f_hz=22.0, zeta=0.01, gain=1 / 3821.0))
+    h = _discrete_response(transmissibility_discrete(dof, FS), [0.0, 22.0])
     # T(0) = 1; |T(j w_p)| = |(2 zeta j + 1)/(2 zeta j)| = sqrt(1 + 4 zeta^2)/(2 zeta)
-    assert abs(h.ravel()[0] - 1.0) < 1e-6
-    assert abs(abs(h.ravel()[1]) / (math.sqrt(1 + 4 * zeta**2) / (2 * zeta)) - 1) < 2e-3
+    assert abs(h[0] - 1.0) < 1e-9
+    assert abs(abs(h[1]) / (math.sqrt(1 + 4 * 0.01**2) / (2 * 0.01)) - 1) < 2e-3
+
+
+def test_transmissibility_with_robot_pair_is_scaled_plant():
+    dof = PlantModel.nominal().tau
+    f = np.array([0.0, 5.0, 14.0, 22.0, 60.0])
+    h = _discrete_response(transmissibility_discrete(dof, FS), f)
+    p = dof.platform
+    expected = (1 + 2j * p.zeta * f / p.f_hz) * dof.frequency_response(f, include_delay=False) / p.gain
+    # ZOH vs continuous: equal to well under 1 % below 60 Hz at 5 kHz
+    np.testing.assert_allclose(np.abs(h), np.abs(expected), rtol=1.5e-2)
+    assert abs(h[0] - 1.0) < 1e-9
 
 
 def test_simulate_linear_matches_dlsim():

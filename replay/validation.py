@@ -1,0 +1,149 @@
+"""Validation of a prediction against a measured stabilized run of the same trajectory.
+
+Compares the predicted and the measured error: as the sensors show it (the only thing a rig
+measures), and the true tool error where the log carries the simulator's truth (``/esu/truth``).
+Statistics (max, RMS) over ``t >= settle_s`` of each run and their Welch spectra.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.signal
+
+from replay.errors import ReplayDataError
+from replay.metrics import ErrorStats, error_stats
+from replay.predict import Prediction
+
+__all__ = ["Validation", "validate_prediction", "tolerance_um", "error_psd"]
+
+
+def tolerance_um(truth_max_um: float, rel: float = 0.20, abs_um: float = 3.0) -> float:
+    """Allowed deviation of a predicted max error: ``max(rel * truth, abs_um)`` [µm]."""
+    return max(rel * truth_max_um, abs_um)
+
+
+def error_psd(e: np.ndarray, fs_hz: float, nperseg: int = 8192) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Welch PSD of an error signal ``e (N,)`` [m] -> ``(f_hz, psd [m^2/Hz])``."""
+    e = np.asarray(e, dtype=float)
+    return scipy.signal.welch(e, fs=fs_hz, nperseg=min(nperseg, e.size))
+
+
+@dataclass(frozen=True, eq=False)
+class Validation:
+    """Predicted vs measured error of one stabilized run.
+
+    Attributes
+    ----------
+    measured_run : str
+    predicted_true, predicted_sensed : ErrorStats
+        ``e_tau`` of the prediction [µm].
+    measured_sensed : ErrorStats
+        ``e_tau`` as the measured run's sensors show it [µm].
+    truth : ErrorStats or None
+        The measured run's true ``e_tau`` (simulated runs only) [µm].
+    f_hz : (M,) and the PSDs [m^2/Hz] of each error: ``psd_predicted_true``, ``psd_predicted_sensed``,
+        ``psd_measured_sensed``, ``psd_truth`` (or None).
+    """
+
+    measured_run: str
+    predicted_true: ErrorStats
+    predicted_sensed: ErrorStats
+    measured_sensed: ErrorStats
+    truth: ErrorStats | None
+    f_hz: np.ndarray
+    psd_predicted_true: np.ndarray
+    psd_predicted_sensed: np.ndarray
+    psd_measured_sensed: np.ndarray
+    psd_truth: np.ndarray | None
+    t_measured: np.ndarray
+    e_measured_sensed: np.ndarray
+    e_truth: np.ndarray | None
+
+    @property
+    def deviation_um(self) -> float | None:
+        """Predicted minus true max ``|e_tau|`` [µm] (None without truth)."""
+        return None if self.truth is None else self.predicted_true.max_abs - self.truth.max_abs
+
+    @property
+    def within_tolerance(self) -> bool | None:
+        """``|deviation| <= max(20 % of truth, 3 µm)`` (None without truth)."""
+        if self.truth is None:
+            return None
+        return abs(self.deviation_um) <= tolerance_um(self.truth.max_abs)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready keys (added to the replay summary)."""
+        out: dict[str, Any] = {
+            "measured_run": self.measured_run,
+            "measured_max_abs_e_tau_um": self.measured_sensed.max_abs,
+            "measured_rms_e_tau_um": self.measured_sensed.rms,
+            "predicted_sensed_max_abs_e_tau_um": self.predicted_sensed.max_abs,
+            "predicted_sensed_rms_e_tau_um": self.predicted_sensed.rms,
+        }
+        if self.truth is not None:
+            out.update({
+                "truth_max_abs_e_tau_um": self.truth.max_abs,
+                "truth_rms_e_tau_um": self.truth.rms,
+                "prediction_deviation_um": self.deviation_um,
+                "prediction_deviation_percent": 100.0 * self.deviation_um / self.truth.max_abs if self.truth.max_abs else None,
+                "tolerance_um": tolerance_um(self.truth.max_abs),
+                "within_tolerance": self.within_tolerance,
+            })
+        return out
+
+
+def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str = "") -> Validation:
+    """Compare ``prediction`` with a measured stabilized run (:class:`logging_io.Log`).
+
+    The measured sensed error is ``-Phi [x_l, x_r]`` (setpoints from the log); the truth is the
+    ``/esu/truth`` channel's ``e_tau`` when present.
+    """
+    df = measured_log.stabilizer
+    cfg = measured_log.config
+    d_m = float(cfg.get("d_m", 0.06))
+    fs = float(cfg.get("fs_hz", prediction.disturbance.fs_hz))
+    if abs(fs - prediction.disturbance.fs_hz) > 1e-6 * fs:
+        raise ReplayDataError(f"measured run at {fs} Hz, prediction at {prediction.disturbance.fs_hz} Hz; expected the same rate")
+    if "mode" in df and np.any(np.asarray(df["mode"]) == 4):
+        raise ReplayDataError(f"{name or 'the measured run'} has blocked-spring samples; expected a stabilized run")
+    t = np.asarray(df["t"], dtype=float)
+    tau_d = np.asarray(df["tau_d"], dtype=float) if "tau_d" in df else 0.0
+    e_meas = tau_d - 0.5 * (np.asarray(df["x_l"], float) + np.asarray(df["x_r"], float))
+    settle = prediction.spec.settle_s
+    keep = t >= t[0] + settle
+    if keep.sum() < 256:
+        raise ReplayDataError(f"{name or 'the measured run'} has fewer than 256 samples after settle_s = {settle} s")
+    e_truth = None
+    truth_stats = None
+    if "/esu/truth" in measured_log.topics:
+        tr = measured_log.truth_samples
+        tt = np.asarray(tr["t"], float)
+        kt = tt >= t[0] + settle
+        e_truth = np.asarray(tr["e_tau"], float)[kt]
+        truth_stats = error_stats(tt[kt], e_truth)
+    sig = prediction.signals
+    kp = sig.t >= settle
+    e_pt = -sig.y_true[kp, 0]
+    e_ps = -sig.y_meas[kp, 0]
+    f, p_pt = error_psd(e_pt, fs)
+    _, p_ps = error_psd(e_ps, fs)
+    _, p_ms = error_psd(e_meas[keep], fs)
+    p_tr = error_psd(e_truth, fs)[1] if e_truth is not None else None
+    return Validation(
+        measured_run=name,
+        predicted_true=prediction.stats["tau_true"],
+        predicted_sensed=prediction.stats["tau_sensed"],
+        measured_sensed=error_stats(t[keep], e_meas[keep]),
+        truth=truth_stats,
+        f_hz=f,
+        psd_predicted_true=p_pt,
+        psd_predicted_sensed=p_ps,
+        psd_measured_sensed=p_ms,
+        psd_truth=p_tr,
+        t_measured=t[keep],
+        e_measured_sensed=e_meas[keep],
+        e_truth=e_truth,
+    )
