@@ -1,4 +1,31 @@
 """Truth simulator of UR10 + stabilization unit and the shipped example logs with their truth.
+
+* :func:`simulate` runs a named scenario (or a :class:`Scenario`) with truth parameters drawn
+  from a seed and returns the log frames, config and truth (:class:`SimResult`, ``.write(path)``).
+* :func:`list`, :func:`load`, :func:`path` give the shipped datasets in ``datasets/data/``.
+* :func:`linear_model_at`, :func:`robot_modes`, :func:`truth_plant` give the exact linearization.
 """
 
-__all__: list[str] = []
+from datasets.errors import DatasetError, SimulationError, UnknownDatasetError
+from datasets.params import PARAM_RANGES, RigConfig, TruthParams
+from datasets.scenarios import SCENARIOS, Scenario, get_scenario
+from datasets.simulator import SimResult, nominal_controller, simulate, truth_plant
+from datasets.trajectory import Move, Trajectory
+
+__all__ = [
+    "DatasetError",
+    "Move",
+    "PARAM_RANGES",
+    "RigConfig",
+    "SCENARIOS",
+    "Scenario",
+    "SimResult",
+    "SimulationError",
+    "Trajectory",
+    "TruthParams",
+    "UnknownDatasetError",
+    "get_scenario",
+    "nominal_controller",
+    "simulate",
+    "truth_plant",
+]

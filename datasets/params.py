@@ -1,0 +1,241 @@
+"""Truth parameters of the simulated rig: nominal values, documented ranges, drawing per seed.
+
+Every physical value that identification or replay is meant to find is drawn per dataset from a
+range around its nominal value (a :class:`numpy.random.Generator` comes in), so no method can be
+tuned to one number. The fixed rig configuration (sample rate, geometry, limits) is
+:class:`RigConfig`; it goes into the log's ``esu.config`` metadata, the drawn values into
+``esu.truth``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from datasets.errors import DatasetError
+
+__all__ = ["SCHEMA_VERSION", "TruthParams", "RigConfig", "PARAM_RANGES"]
+
+SCHEMA_VERSION = "1.0"
+
+#: name -> (nominal, low, high, kind, note). ``kind`` is ``"abs"`` (drawn in ``[low, high]``) or
+#: ``"scale"`` (nominal times a factor drawn in ``[low, high]``); vectors draw each element.
+PARAM_RANGES: dict[str, tuple[Any, float, float, str, str]] = {
+    "platform_mass_kg": (0.2, 0.196, 0.204, "abs", "paper: 0.2 kg stabilized mass (+-2 %)"),
+    "platform_inertia_kg_m2": (2.0e-4, 1.9e-4, 2.1e-4, "abs", "chosen, as sysid.PlantModel.nominal() (+-5 %)"),
+    "platform_f_hz_tau": (22.0, 21.0, 23.0, "abs", "paper: 22 Hz per DOF (uncoupled spring-mass)"),
+    "platform_f_hz_phi": (22.0, 21.0, 23.0, "abs", "paper: 22 Hz per DOF (uncoupled spring-mass)"),
+    "platform_zeta_tau": (0.005, 0.005, 0.02, "abs", "DESIGN.md: very low, 0.005-0.02"),
+    "platform_zeta_phi": (0.005, 0.005, 0.02, "abs", "DESIGN.md: very low, 0.005-0.02"),
+    "joint_stiffness_nm_per_rad": ((1.1e5, 3.4e4, 1.3e4), 0.85, 1.15, "scale", "scale per joint; tuned for ~14 Hz at pose b"),
+    "joint_damping_s": (4.5e-4, 0.8, 1.2, "scale", "stiffness-proportional gear damping D = beta K (scale)"),
+    "force_constant_n_per_a": ((10.0, 10.0), 9.5, 10.5, "abs", "chosen ~10 N/A per actuator"),
+    "current_time_constant_s": (8.0e-5, 0.8, 1.2, "scale", "10 kHz PI drive ~ first-order lag, ~2 kHz bandwidth (scale)"),
+    "sensor_white_noise_m": (2.0e-6, 0.8, 1.2, "scale", "white part, ~10 um peak total (scale)"),
+    "sensor_coloured_noise_m": (1.5e-6, 0.8, 1.2, "scale", "first-order low-pass part (scale)"),
+    "gear_noise_nm": (0.4, 0.7, 1.3, "scale", "rms broadband gear torque per joint (scale)"),
+}
+
+
+def _vec(x: Any, n: int, name: str) -> tuple[float, ...]:
+    t = tuple(float(v) for v in np.atleast_1d(np.asarray(x, dtype=float)))
+    if len(t) != n:
+        raise DatasetError(f"{name} needs {n} values; found {len(t)}")
+    return t
+
+
+@dataclass(frozen=True)
+class TruthParams:
+    """The drawn physical truth of one simulated run (SI units; see :data:`PARAM_RANGES`).
+
+    Parameters
+    ----------
+    platform_mass_kg : float
+        Stabilized mass (platform + dummy tool) [kg].
+    platform_inertia_kg_m2 : float
+        Its inertia about the rotation axis ``z`` [kg m^2].
+    platform_f_hz_tau, platform_f_hz_phi : float
+        Uncoupled spring-mass eigenfrequencies of the unit on a rigid flange [Hz].
+    platform_zeta_tau, platform_zeta_phi : float
+        Their damping ratios [-].
+    joint_stiffness_nm_per_rad : tuple of 3 float
+        Gear stiffness of shoulder, elbow, wrist-1 [N m/rad].
+    joint_damping_s : float
+        Stiffness-proportional gear damping ``D_j = beta K_j`` [s].
+    force_constant_n_per_a : tuple of 2 float
+        Actuator force constants left/right [N/A].
+    current_time_constant_s : float
+        First-order lag of the current drives [s] (equivalent of their 10 kHz PI loop).
+    sensor_white_noise_m, sensor_coloured_noise_m : float
+        Standard deviations of the white and the low-pass part of each sensor's noise [m].
+    gear_noise_nm : float
+        RMS of the broadband gear torque noise on each joint [N m].
+    """
+
+    platform_mass_kg: float = 0.2
+    platform_inertia_kg_m2: float = 2.0e-4
+    platform_f_hz_tau: float = 22.0
+    platform_f_hz_phi: float = 22.0
+    platform_zeta_tau: float = 0.005
+    platform_zeta_phi: float = 0.005
+    joint_stiffness_nm_per_rad: tuple[float, float, float] = (1.1e5, 3.4e4, 1.3e4)
+    joint_damping_s: float = 4.5e-4
+    force_constant_n_per_a: tuple[float, float] = (10.0, 10.0)
+    current_time_constant_s: float = 8.0e-5
+    sensor_white_noise_m: float = 2.0e-6
+    sensor_coloured_noise_m: float = 1.5e-6
+    gear_noise_nm: float = 0.4
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joint_stiffness_nm_per_rad", _vec(self.joint_stiffness_nm_per_rad, 3, "joint_stiffness_nm_per_rad"))
+        object.__setattr__(self, "force_constant_n_per_a", _vec(self.force_constant_n_per_a, 2, "force_constant_n_per_a"))
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            vals = v if isinstance(v, tuple) else (v,)
+            for x in vals:
+                if not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0):
+                    raise DatasetError(f"truth parameter {f.name} must be finite and >= 0; found {v!r}")
+            positive = f.name not in ("sensor_white_noise_m", "sensor_coloured_noise_m", "gear_noise_nm", "joint_damping_s",
+                                      "platform_zeta_tau", "platform_zeta_phi")
+            if positive and min(vals) <= 0:
+                raise DatasetError(f"truth parameter {f.name} must be > 0; found {v!r}")
+
+    # -- construction -----------------------------------------------------------------
+    @classmethod
+    def nominal(cls) -> "TruthParams":
+        """The nominal values (consistent with :meth:`sysid.PlantModel.nominal`)."""
+        return cls()
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> "TruthParams":
+        """Draw every parameter uniformly from its range in :data:`PARAM_RANGES`.
+
+        ``"abs"`` entries are drawn in ``[low, high]``; ``"scale"`` entries are the nominal value
+        times a factor drawn in ``[low, high]``. The order of draws is the order of the table, so
+        a seed always gives the same parameters.
+        """
+        if not isinstance(rng, np.random.Generator):
+            raise DatasetError(f"rng must be a numpy.random.Generator; found {type(rng).__name__}. "
+                               "Use numpy.random.default_rng(seed).")
+        values: dict[str, Any] = {}
+        for name, (nom, lo, hi, kind, _note) in PARAM_RANGES.items():
+            noms = nom if isinstance(nom, tuple) else (nom,)
+            drawn = tuple(float(rng.uniform(lo, hi)) * (n if kind == "scale" else 1.0) for n in noms)
+            values[name] = drawn if isinstance(nom, tuple) else drawn[0]
+        return cls(**values)
+
+    # -- derived ------------------------------------------------------------------------
+    @property
+    def k_tau_n_per_m(self) -> float:
+        """Translational spring stiffness ``k = m (2 pi f)^2`` [N/m]."""
+        return self.platform_mass_kg * (2 * math.pi * self.platform_f_hz_tau) ** 2
+
+    @property
+    def k_phi_nm_per_rad(self) -> float:
+        """Rotational spring stiffness ``k = J (2 pi f)^2`` [N m/rad]."""
+        return self.platform_inertia_kg_m2 * (2 * math.pi * self.platform_f_hz_phi) ** 2
+
+    # -- JSON -----------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict with ``schema_version``; tuples become lists."""
+        d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+        return {"schema": "esu.datasets.TruthParams", "schema_version": SCHEMA_VERSION, **d}
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "TruthParams":
+        """Inverse of :meth:`to_dict` (refuses another schema major version)."""
+        _check_version(d, "TruthParams")
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names - {"schema", "schema_version"}
+        if unknown:
+            raise DatasetError(f"unknown truth parameter(s) {sorted(unknown)}; expected a subset of {sorted(names)}")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in names})
+
+
+def _check_version(d: Mapping[str, Any], what: str) -> None:
+    version = str(d.get("schema_version", ""))
+    if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
+        raise DatasetError(f"{what} schema_version {SCHEMA_VERSION.split('.')[0]}.x expected; found "
+                           f"{version or 'none'}. Regenerate the file with this toolkit version.")
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """Fixed configuration of the simulated rig (known to the user; stored in ``esu.config``).
+
+    Parameters
+    ----------
+    fs_hz : float
+        Controller, drive-command and sensor sample rate [Hz].
+    substeps : int
+        Integrator steps per sample (the integrator runs at ``fs_hz * substeps``).
+    d_m : float
+        Sensor spacing [m].
+    actuator_arm_m : float
+        Actuators at ``+-actuator_arm_m`` from the platform centre [m].
+    force_constant_n_per_a : float
+        Nominal (datasheet) force constant used by the controller [N/A].
+    f_peak_n : float
+        Actuator peak force [N]; the drives limit the current to ``f_peak_n / force constant``.
+    stroke_m : float
+        Free stroke of each actuator point before the hard stop [m].
+    stop_stiffness_n_per_m, stop_damping_n_s_per_m : float
+        Hard-stop contact stiffness and damping [N/m, N s/m].
+    sensor_lsb_m : float
+        Sensor quantization step [m].
+    sensor_coloured_corner_hz : float
+        Corner frequency of the coloured sensor noise [Hz].
+    platform_offset_m : float
+        Flange -> platform centre along the tool axis [m].
+    sensor_offset_m : float
+        Platform centre -> sensor plane along the tool axis [m].
+    robot_state_rate_hz : float
+        Rate of the ``/robot/state`` channel [Hz] (e-Series RTDE: 500).
+    motor_bandwidth_hz, motor_damping : float
+        Motor-side PD position loop of each joint: ``Kp = B w^2``, ``Kd = 2 zeta B w``.
+    """
+
+    fs_hz: float = 5000.0
+    substeps: int = 4
+    d_m: float = 0.06
+    actuator_arm_m: float = 0.03
+    force_constant_n_per_a: float = 10.0
+    f_peak_n: float = 35.0
+    stroke_m: float = 2.5e-3
+    stop_stiffness_n_per_m: float = 2.0e6
+    stop_damping_n_s_per_m: float = 200.0
+    sensor_lsb_m: float = 1.0e-7
+    sensor_coloured_corner_hz: float = 5.0
+    platform_offset_m: float = 0.06
+    sensor_offset_m: float = 0.03
+    robot_state_rate_hz: float = 500.0
+    motor_bandwidth_hz: float = 150.0
+    motor_damping: float = 0.7
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise DatasetError(f"rig setting {f.name} must be a finite positive number; found {v!r}")
+        if int(self.substeps) != self.substeps:
+            raise DatasetError(f"substeps must be a whole number; found {self.substeps!r}")
+        ratio = self.fs_hz / self.robot_state_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise DatasetError(f"robot_state_rate_hz must divide fs_hz; found {self.robot_state_rate_hz} and {self.fs_hz}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"schema": "esu.datasets.RigConfig", "schema_version": SCHEMA_VERSION, **dataclasses.asdict(self)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "RigConfig":
+        _check_version(d, "RigConfig")
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
