@@ -121,3 +121,15 @@ def test_iso_datetime_time_column_gives_the_start_time(tmp_path):
     np.testing.assert_array_equal(st["log_time_ns"].to_numpy(), start.value + 200_000 * np.arange(6))
     np.testing.assert_allclose(st["x_r"].to_numpy(), -1e-6 * np.arange(6), rtol=RTOL)
     assert log.record.conversions[0].unit.startswith("ISO 8601")
+
+
+def test_conversion_record_json_round_trip(tmp_path):
+    from logging_io.importers import ConversionRecord
+
+    s = stabilizer_truth(n=10)
+    log = import_file(write_text_table(tmp_path / "a.csv", {"t [s]": s["t"], "x_l [mm]": s["x_l"], "x_r [mm]": s["x_r"]}),
+                      options=ImportOptions(mode="off"))
+    again = ConversionRecord.from_dict(json.loads(log.record.to_json()))
+    assert again == log.record
+    with pytest.raises(ValueError, match="schema version 1.x expected"):
+        ConversionRecord.from_dict({**log.record.to_dict(), "schema_version": "2.0"})

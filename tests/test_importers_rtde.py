@@ -63,3 +63,16 @@ def test_missing_pose_is_an_error(tmp_path):
 
     with pytest.raises(MissingChannelError, match="tcp_pose_0"):
         import_file(path)
+
+
+def test_trailing_delimiter_and_crlf_lines(tmp_path):
+    """Loggers that end each line with a delimiter and CRLF give the same table."""
+    r = robot_truth(n=8)
+    cols = _rtde_columns(r, extra=False)
+    names = list(cols)
+    lines = [",".join(names) + ","] + [",".join(repr(float(cols[c][i])) for c in names) + "," for i in range(8)]
+    path = tmp_path / "crlf.csv"
+    path.write_bytes(("\r\n".join(lines) + "\r\n").encode())
+    rb = import_file(path).robot
+    np.testing.assert_array_equal(rb["q_4"].to_numpy(), r["q_4"])
+    np.testing.assert_array_equal(rb["tcp_pose_5"].to_numpy(), r["tcp_pose_5"])

@@ -77,3 +77,11 @@ class SourceTable:
     start_time_ns: int | None = None
     fs_hz_hint: float | None = None
     info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        dangling = {n: s.timebase for n, s in self.signals.items() if s.timebase is not None and s.timebase not in self.signals}
+        if dangling:
+            raise ValueError(f"signals refer to time bases that are not in the table: {dangling}")
+        unknown = {f: c for f, c in self.default_mapping.items() if c not in self.signals}
+        if unknown:
+            raise ValueError(f"default mapping names columns that are not in the table: {unknown}")
