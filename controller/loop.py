@@ -123,12 +123,31 @@ def _transmissibility(plant: PlantLike, f: np.ndarray) -> np.ndarray:
     return P / ss_response(plant, np.array([0.0]))[0]
 
 
+def loop_evaluator(spec: LoopSpec):
+    """A function ``f_hz -> L`` with the plant and controller realizations built once (for root finding)."""
+    if spec.discrete:
+        plant_ss = discrete_plant(spec.plant, spec.fs_hz)
+        ctrl = discretize_dof(spec.params, spec.fs_hz, spec.method)
+
+        def P_of(f):
+            return ss_response(plant_ss, f)
+    else:
+        ctrl = dof_controller_ss(spec.params)
+
+        def P_of(f):
+            return plant_response(spec.plant, f)
+
+    def L_of(f_hz) -> np.ndarray:
+        f = np.asarray(f_hz, dtype=float).reshape(-1)
+        h_y = ss_response(ctrl, f, input=1)  # H_y = C_ppf - C_pi
+        return -h_y * P_of(f) * _delay_factor(spec, f)
+
+    return L_of
+
+
 def loop_L(spec: LoopSpec, f_hz) -> np.ndarray:
-    """Only the loop transfer function ``L`` (cheap; used by the margin search)."""
-    f = np.asarray(f_hz, dtype=float).reshape(-1)
-    P = plant_response(spec.plant, f, fs_hz=spec.fs_hz) * _delay_factor(spec, f)
-    c_pi, c_ppf = controller_responses(spec.params, f, fs_hz=spec.fs_hz, method=spec.method)
-    return (c_pi - c_ppf) * P
+    """Only the loop transfer function ``L = (C_pi - C_ppf) P z^-n`` on ``f_hz``."""
+    return loop_evaluator(spec)(f_hz)
 
 
 def loop_response(spec: LoopSpec, f_hz=None) -> LoopResponse:
@@ -190,13 +209,22 @@ def _roots_on_grid(fun, f: np.ndarray, vals: np.ndarray) -> list[float]:
     return out
 
 
-def margins(spec: LoopSpec, f_hz=None) -> Margins:
-    """Gain, phase and modulus margins of the loop on a dense grid, crossovers refined by root finding."""
-    f = default_grid_hz(spec, 20000) if f_hz is None else np.asarray(f_hz, dtype=float).reshape(-1)
-    L = loop_L(spec, f)
+def margins(spec: LoopSpec, f_hz=None, *, n_grid: int = 20000) -> Margins:
+    """Gain, phase and modulus margins of the loop on a dense grid, crossovers refined by root finding.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+    f_hz : array_like, optional
+        Search grid [Hz]; default ``n_grid`` log-spaced points from 0.1 Hz to just below Nyquist
+        (discrete) or 20x the controller's Nyquist frequency (continuous).
+    """
+    f = default_grid_hz(spec, n_grid) if f_hz is None else np.asarray(f_hz, dtype=float).reshape(-1)
+    L_of = loop_evaluator(spec)
+    L = L_of(f)
 
     def L1(x: float) -> complex:
-        return complex(loop_L(spec, np.array([x]))[0])
+        return complex(L_of(np.array([x]))[0])
 
     wgc = _roots_on_grid(lambda x: abs(L1(x)) - 1.0, f, np.abs(L) - 1.0)
     # phase crossovers: Im L = 0 with Re L < 0

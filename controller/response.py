@@ -6,6 +6,7 @@ expanded transfer-function polynomials.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Union
 
@@ -66,10 +67,15 @@ def continuous_plant(plant: PlantLike) -> tuple[StateSpaceArrays, float]:
     raise AnalysisError(f"plant must be a sysid DofModel or StateSpaceArrays; found {type(plant).__name__}")
 
 
+@functools.lru_cache(maxsize=64)
+def _discrete_dof_model(plant: DofModel, fs_hz: float) -> StateSpaceArrays:
+    return plant.to_discrete(fs_hz)  # DofModel is frozen and hashable: cache the matrix exponential
+
+
 def discrete_plant(plant: PlantLike, fs_hz: float) -> StateSpaceArrays:
     """The sampled plant seen by the controller: ZOH at ``fs_hz`` with its delay as whole samples."""
     if isinstance(plant, DofModel):
-        return plant.to_discrete(fs_hz)
+        return _discrete_dof_model(plant, float(fs_hz))
     if isinstance(plant, StateSpaceArrays):
         _check_siso(plant)
         if plant.dt is None:

@@ -47,6 +47,7 @@ class TuningOptions:
     min_phase_margin_deg: float = 10.0
     min_modulus_margin: float = 0.15
     ppf_ratio_grid: int = 48
+    margin_grid: int = 4000
 
     def __post_init__(self) -> None:
         for n in ("target_resonance_hz", "zeta_c", "target_damping", "integral_corner_hz", "min_integral_corner_hz"):
@@ -178,6 +179,12 @@ def tune_dof(
             break
     if not math.isfinite(rho):
         best = int(np.argmax(damp))
+        if not math.isfinite(damp[best]):
+            raise TuningError(
+                f"{dof}: no PPF gain in the window 0 < g/((k+kp) w_c^2) < 1 gives a stable loop with kp = {kp:.4g} "
+                f"({delay_samples} samples of computation delay plus the plant's {plant.delay_s * 1e3:.3f} ms at "
+                f"{fs_hz} Hz). Lower target_resonance_hz or reduce the delay."
+            )
         raise TuningError(
             f"{dof}: no PPF gain below the PPF limit (ratio g/((k+kp) w_c^2) < 1) reaches resonance damping "
             f"{o.target_damping}; best stable damping {damp[best]:.4f} at ratio {grid[best]:.2f}. "
@@ -200,7 +207,7 @@ def tune_dof(
     # 4. I part with margins: largest corner <= integral_corner_hz; if none at this PPF gain, raise g
     def check(rho_: float, fi_: float) -> tuple[bool, DofControllerParams, Margins]:
         p_ = with_ratio(rho_, ki=kp * 2 * math.pi * fi_)
-        mg_ = margins(spec.with_params(p_))
+        mg_ = margins(spec.with_params(p_), n_grid=o.margin_grid)
         ok_ = (
             mg_.stable
             and abs(mg_.gain_margin_db) >= o.min_gain_margin_db
@@ -209,28 +216,41 @@ def tune_dof(
         )
         return ok_, p_, mg_
 
-    rhos = [rho] + [float(r) for r in grid if r > rho + 1e-9]
+    # raise the PPF ratio in coarse steps until the margins hold, then bisect back to the least ratio
+    coarse = [rho] + [float(r) for r in grid[::2] if r > rho + 1e-9]
+    rhos = [coarse[0], coarse[-1]]
     tried = []
     found = False
     fi = o.integral_corner_hz
     while fi >= o.min_integral_corner_hz and not found:
-        for r in rhos:
+        prev = None
+        for r in coarse:
             ok, p, mg = check(r, fi)
             if ok:
                 found = True
-                if r != rho:
-                    steps.append(
-                        f"{dof}: margins not met at ratio {rho:.4f}; raised the PPF ratio to {r:.4f} "
-                        f"(resonance damping {resonance(spec.with_params(with_ratio(r)), *band)[1]:.4f})"
-                    )
-                    rho = r
                 break
+            prev = r
         if not found:
             tried.append(
-                f"f_i {fi:.3g} Hz, PPF ratio up to {rhos[-1]:.2f}: best stable={mg.stable}, GM {mg.gain_margin_db:.2f} dB, "
-                f"PM {mg.phase_margin_deg:.1f} deg, MM {mg.modulus_margin:.3f}"
+                f"f_i {fi:.3g} Hz, PPF ratio {coarse[0]:.2f}..{coarse[-1]:.2f}: last stable={mg.stable}, "
+                f"GM {mg.gain_margin_db:.2f} dB, PM {mg.phase_margin_deg:.1f} deg, MM {mg.modulus_margin:.3f}"
             )
             fi /= 2.0
+            continue
+        if prev is not None:
+            lo_r, hi_r = prev, r
+            while hi_r - lo_r > 0.005:
+                mid = 0.5 * (lo_r + hi_r)
+                ok_m, p_m, mg_m = check(mid, fi)
+                if ok_m:
+                    hi_r, p, mg = mid, p_m, mg_m
+                else:
+                    lo_r = mid
+            steps.append(
+                f"{dof}: margins not met at PPF ratio {rho:.4f}; raised it to {hi_r:.4f} "
+                f"(resonance damping {resonance(spec.with_params(with_ratio(hi_r)), *band)[1]:.4f})"
+            )
+            rho = hi_r
     if not found:
         raise TuningError(
             f"{dof}: no integral corner between {o.min_integral_corner_hz} and {o.integral_corner_hz} Hz and no PPF "
