@@ -133,3 +133,15 @@ def test_conversion_record_json_round_trip(tmp_path):
     assert again == log.record
     with pytest.raises(ValueError, match="schema version 1.x expected"):
         ConversionRecord.from_dict({**log.record.to_dict(), "schema_version": "2.0"})
+
+
+def test_mode_column_may_hold_mode_names(tmp_path):
+    path = tmp_path / "names.csv"
+    path.write_text("t [s],x_l [mm],x_r [mm],mode\n0,1,2,blocked\n0.0002,1,2,stabilizing\n0.0004,1,2,off\n")
+    st = import_file(path).stabilizer
+    np.testing.assert_array_equal(st["mode"].to_numpy(), np.array([4, 1, 0], dtype=np.uint8))
+    path.write_text("t [s],x_l [mm],x_r [mm],mode\n0,1,2,blocked\n0.0002,1,2,flying\n")
+    from logging_io.importers import NonNumericDataError
+
+    with pytest.raises(NonNumericDataError, match="'flying'"):
+        import_file(path)

@@ -155,12 +155,31 @@ def _numeric(table: SourceTable, signal: SourceSignal, fld: str) -> np.ndarray:
     return values
 
 
+def _mode_names(table: SourceTable, signal: SourceSignal) -> np.ndarray | None:
+    """A text mode column of :class:`~logging_io.Mode` names as numbers, or ``None`` if it has no names."""
+    raw = signal.values
+    if raw.dtype.kind not in "OUS":
+        return None
+    names = pd.Series(raw).astype(str).str.strip()
+    codes = names.map({m.name: float(m.value) for m in Mode})
+    if codes.isna().all():
+        return None
+    if codes.isna().any():
+        k = int(np.argmax(codes.isna().to_numpy()))
+        raise NonNumericDataError(
+            f"column {signal.name!r} (-> 'mode') holds mode names; expected one of "
+            f"{[m.name for m in Mode]} or numbers 0..{max(Mode)}, found {raw[k]!r} at {_where(table, k)}"
+        )
+    return codes.to_numpy(dtype=np.float64)
+
+
 def _convert(table: SourceTable, fld: str, src: FieldSource, channel: str) -> _Column:
     signal = table.signals[src.column]
     quantity = QUANTITY[fld]
     unit = src.unit if src.unit is not None else signal.unit
     factor = si_factor(unit, quantity, field=fld, source=src.column)
-    values = _numeric(table, signal, fld)
+    values = _mode_names(table, signal) if fld == "mode" else None
+    values = _numeric(table, signal, fld) if values is None else values
     # x_si = scale * factor * x
     values = src.scale * factor * values if (src.scale != 1.0 or factor != 1.0) else values
     conv = FieldConversion(fld, channel, src.column, unit or "", SI_UNIT[quantity], factor, float(src.scale))
