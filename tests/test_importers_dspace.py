@@ -134,3 +134,15 @@ def test_declared_rate_wins_but_a_mismatch_is_noted(tmp_path):
     log = import_file(write_dspace_mat_v5(tmp_path / "rate.mat", meas), options=ImportOptions(mode="off"))
     assert log.config["fs_hz"] == pytest.approx(10_000.0)
     assert any("10000 Hz differs" in n and "5000 Hz" in n for n in log.record.notes)
+
+
+def test_struct_array_stored_field_wise_as_cells_reads_the_same(tmp_path):
+    """Some writers store a struct array's fields as cell arrays; both layouts give the same table."""
+    s = stabilizer_truth(n=40)
+    meas = dspace_measurement(s)
+    by_element = import_file(write_dspace_mat_v73(tmp_path / "a.mat", meas), options=ImportOptions(mode="off"))
+    field_wise = dict(meas)
+    for key in ("X", "Y"):
+        field_wise[key] = {f: [rec[f] for rec in meas[key]] for f in meas[key][0]}
+    b = import_file(write_dspace_mat_v73(tmp_path / "b.mat", field_wise), options=ImportOptions(mode="off"))
+    assert b.stabilizer.equals(by_element.stabilizer)

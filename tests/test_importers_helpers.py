@@ -118,6 +118,13 @@ def _h5_write(parent: Any, key: str, value: Any, refs: Any) -> Any:
         for k, v in value.items():
             _h5_write(grp, k, v, refs)
         return grp
+    if isinstance(value, list) and not isinstance(value[0], dict):  # 1xK cell array of references
+        import h5py
+
+        targets = [_h5_write(refs, f"r{len(refs)}", v, refs).ref for v in value]
+        ds = parent.create_dataset(key, data=np.array(targets, dtype=h5py.ref_dtype).reshape(len(value), 1))
+        ds.attrs["MATLAB_class"] = np.bytes_("cell")
+        return ds
     if isinstance(value, list):  # 1xK struct array: per field a Kx1 dataset of references
         grp = parent.create_group(key)
         grp.attrs["MATLAB_class"] = np.bytes_("struct")

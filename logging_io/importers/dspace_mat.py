@@ -29,7 +29,12 @@ FORMAT = "dspace_mat"
 
 
 def _as_list(value: Any) -> list[Any]:
+    """A struct array as a list of dicts (a 1x1 struct, or a dict of per-element lists, too)."""
     if isinstance(value, Mapping):
+        columns = list(value.values())
+        if columns and all(isinstance(c, list) for c in columns) and len({len(c) for c in columns}) == 1:
+            # a struct array decoded field-wise (fields as cell arrays): transpose it
+            return [dict(zip(value, row)) for row in zip(*columns)]
         return [value]
     if isinstance(value, (list, tuple)):
         return list(value)
