@@ -21,9 +21,9 @@ import numpy as np
 import scipy.signal
 
 from sysid.errors import SysidError
-from sysid.frf import Frf, _n_segments, _series
+from sysid.frf import Frf, _n_segments, _series, frf_periodic
 
-__all__ = ["frf_two_stage", "frf_indirect"]
+__all__ = ["frf_two_stage", "frf_indirect", "frf_indirect_periodic"]
 
 
 def _spectra(r, u, y, fs_hz, nperseg, window, overlap):
@@ -113,3 +113,20 @@ def frf_indirect(r: np.ndarray, y: np.ndarray, fs_hz: float,
     ok = np.isfinite(H) & np.isfinite(var)
     return Frf(f_hz=f[1:][ok], H=H[ok], var=np.maximum(var[ok], np.finfo(float).tiny), coherence=g[ok],
                n_avg=n_seg, method="indirect", fs_hz=float(fs_hz), u_power=Grr[1:][ok].real)
+
+
+def frf_indirect_periodic(r: np.ndarray, y: np.ndarray, fs_hz: float, period_samples: int,
+                          controller_frf: np.ndarray | Callable[[np.ndarray], np.ndarray], *,
+                          lines=None, discard_periods: int = 1) -> Frf:
+    """Indirect estimate from periodic excitation: ``T = Y / R`` by period averaging, ``P = T / (1 + K T)``.
+
+    ``var(P) = var(T) / |1 + K T|^4`` (first order), ``var(T)`` from the spread between periods.
+    ``controller_frf`` is a callable of ``f_hz`` or an array on the excited lines.
+    """
+    T = frf_periodic(r, y, fs_hz, period_samples, lines=lines, discard_periods=discard_periods)
+    K = np.asarray(controller_frf(T.f_hz) if callable(controller_frf) else controller_frf, dtype=complex)
+    if K.shape != T.f_hz.shape:
+        raise SysidError(f"controller_frf must have one value per excited line ({T.f_hz.size}); found {K.shape}")
+    den = 1.0 + K * T.H
+    return Frf(f_hz=T.f_hz, H=T.H / den, var=T.var / np.abs(den) ** 4, coherence=T.coherence, n_avg=T.n_avg,
+               method="indirect-periodic", fs_hz=T.fs_hz, u_power=T.u_power)

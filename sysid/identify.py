@@ -13,7 +13,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from sysid.closed_loop import frf_indirect, frf_two_stage
+from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.errors import SysidError, SysidWarning
 from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch
 from sysid.ml import MlFit, ml_fit
@@ -152,6 +152,14 @@ class DofIdentifier:
             drop = discard_for_settling(N, n_per, fs_hz, self.settle_s)
             return frf_periodic(u[: n_per * N], y[: n_per * N], fs_hz, N, lines=desc.get("lines"),
                                 discard_periods=drop)
+        if est == "indirect" and periodic:
+            if r is None or controller_frf is None:
+                raise SysidError("estimator 'indirect' needs the excitation r and controller_frf (the known controller)")
+            N = int(desc["period_samples"])
+            n_per = n_fit // N
+            drop = discard_for_settling(N, n_per, fs_hz, self.settle_s)
+            return frf_indirect_periodic(r[: n_per * N], y[: n_per * N], fs_hz, N, controller_frf,
+                                         lines=desc.get("lines"), discard_periods=drop)
         nperseg = self.nperseg or (int(round(fs_hz / self.resolution_hz)) if self.resolution_hz else None)
         s0 = int(round(self.settle_s * fs_hz)) if n_fit > 4 * int(round(self.settle_s * fs_hz)) else 0
         if nperseg is not None and n_fit - s0 < 2 * nperseg:
@@ -177,7 +185,7 @@ class DofIdentifier:
         if not (0 < lo < hi):
             raise SysidError(f"band_hz must be (low, high) with 0 < low < high; found {self.band_hz!r}")
         b = frf.band(lo, hi)
-        if frf.method == "periodic" or frf.method.endswith("periodic"):
+        if frf.method.endswith("periodic"):
             covered_lo, covered_hi = (float(b.f_hz.min()), float(b.f_hz.max())) if b.f_hz.size else (hi, lo)
         else:
             # lines where the input has power: at least 1e-4 of its in-band median
@@ -273,8 +281,16 @@ class DofIdentifier:
             init, why = _init_from_sk(frf, k)
             if init is None:
                 notes.append(f"{k} pair(s): SK start rejected ({why})")
-                continue
+                if k != 0:
+                    continue
+                init = _init_peak(frf)
             fits[k] = ml_fit(frf, init, fit_delay=self.fit_delay)
+        if self.n_pairs is not None and self.n_pairs not in fits:
+            base = ml_fit(frf, _init_peak(frf), fit_delay=self.fit_delay)
+            for _ in range(self.n_pairs):
+                grown = [ml_fit(frf, i, fit_delay=self.fit_delay) for i in _grown(base.model, frf)]
+                base = min(grown, key=lambda g: g.chi2)
+            fits[self.n_pairs] = base
         # nested starts: grow a pair where the whitened residual is largest, or drop a cancelling pair,
         # and keep whichever fit of each order explains the data better (guards against local minima)
         for k in candidates:
@@ -339,6 +355,12 @@ def _with_gain_refit(model: DofModel, frf: Frf) -> DofModel:
     K = float(np.real(np.sum(w2 * np.conj(G) * frf.H)) / np.sum(w2 * np.abs(G) ** 2))
     p = model.platform
     return DofModel(PlatformMode(p.f_hz, p.zeta, abs(K) if K != 0 else p.gain), model.robot_pairs, model.delay_s)
+
+
+def _init_peak(frf: Frf) -> DofModel:
+    """Start values without a rational fit: the platform at the largest |H|, damping 0.01, gain by LS."""
+    f0 = float(frf.f_hz[int(np.argmax(np.abs(frf.H)))])
+    return _with_gain_refit(DofModel(PlatformMode(f0, 0.01, 1.0)), frf)
 
 
 def _grown(model: DofModel, frf: Frf) -> list[DofModel]:

@@ -1,0 +1,78 @@
+"""Closed-loop identification: the direct estimate is biased, the excitation-based ones are not.
+
+Truth: PlantModel.nominal() in a loop with the controller package's tuned PI + PPF stabilizer
+(its own discrete matrices and computation delay), sensor noise white + coloured.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+from sysid import DofIdentifier, PlantModel, multisine
+from sysid.controller_frf import controller_feedback, controller_frf, ss_frf
+from sysid.synthetic import simulate_closed_loop
+
+controller = pytest.importorskip("controller")
+
+FS = 5000.0
+TRUTH = PlantModel.nominal()
+
+
+@pytest.fixture(scope="module")
+def config():
+    return controller.tune(TRUTH).config
+
+
+def errors(model, truth):
+    p, q = model.robot_pairs[0], truth.robot_pairs[0]
+    return {
+        "f": abs(model.platform.f_hz / truth.platform.f_hz - 1),
+        "zeta": abs(model.platform.zeta / truth.platform.zeta - 1),
+        "pole": abs(p.pole_f_hz / q.pole_f_hz - 1),
+        "zero": abs(p.zero_f_hz / q.zero_f_hz - 1),
+    }
+
+
+#: open-loop targets (0.1 %, 10 %, 1 %, 1 %); closed loop must meet twice these
+TWICE = {"f": 2e-3, "zeta": 0.2, "pole": 0.02, "zero": 0.02}
+
+
+def test_controller_feedback_matches_the_controller_package_response(config):
+    f = np.array([5.0, 22.0, 120.0, 400.0])
+    K = ss_frf(controller_feedback(config, "tau"), f)
+    c_pi, c_ppf = controller.response.controller_responses(config.tau, f, fs_hz=config.fs_hz,
+                                                           method=config.discretization)
+    delay = np.exp(-2j * np.pi * f * config.delay_samples / config.fs_hz)
+    np.testing.assert_allclose(K, (c_ppf - c_pi) * delay, rtol=1e-9)
+
+
+def test_direct_method_is_biased_and_closed_loop_methods_are_not(config):
+    rng = np.random.default_rng(2)
+    exc = multisine(FS, 2.0, 30, 3.0, 80.0, phase="random", rng=rng, amplitude=25.0)
+    K = controller_feedback(config, "tau")
+    u, y = simulate_closed_loop(TRUTH.tau, K, exc.signal, FS, rng, white_std=10e-6, coloured_std=5e-6)
+    kw = dict(n_pairs=1, min_coherence=0.0)
+    direct = DofIdentifier(estimator="H1", nperseg=int(10 * FS), **kw).fit(u, y, FS)
+    periodic = DofIdentifier(estimator="periodic", **kw).fit(u, y, FS, excitation=exc.description)
+    indirect = DofIdentifier(estimator="indirect", **kw).fit(u, y, FS, excitation=exc.description, r=exc.signal,
+                                                             controller_frf=controller_frf(config, "tau"))
+    e_direct = errors(direct.model_, TRUTH.tau)
+    # the direct estimate sees the noise fed back through the controller: far outside tolerance
+    assert e_direct["f"] > 10 * TWICE["f"] and e_direct["zeta"] > 10 * TWICE["zeta"], e_direct
+    for idf in (periodic, indirect):
+        e = errors(idf.model_, TRUTH.tau)
+        assert all(e[k] < TWICE[k] for k in TWICE), (idf.estimator_, e)
+
+
+def test_two_stage_with_random_excitation(config):
+    rng = np.random.default_rng(3)
+    b, a = scipy.signal.butter(4, 100 / (FS / 2))
+    r = 8.0 * scipy.signal.lfilter(b, a, rng.standard_normal(int(60 * FS)))
+    K = controller_feedback(config, "tau")
+    u, y = simulate_closed_loop(TRUTH.tau, K, r, FS, rng, white_std=10e-6)
+    kw = dict(n_pairs=1, min_coherence=0.0, nperseg=int(10 * FS))
+    two = DofIdentifier(estimator="two-stage", **kw).fit(u, y, FS, r=r)
+    e = errors(two.model_, TRUTH.tau)
+    assert all(e[k] < TWICE[k] for k in TWICE), e
