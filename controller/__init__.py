@@ -17,6 +17,15 @@ from controller.loop import (
     margins,
 )
 from controller.matrices import DOFS, StabilizerMatrices, stabilizer_matrices
+from controller.robustness import (
+    FamilyMember,
+    MassInteraction,
+    RobustnessReport,
+    evaluate_family,
+    first_mass_where_robot_matters,
+    mass_interaction_study,
+    plant_family,
+)
 from controller.stabilizer import Stabilizer, StabilizerState, StepOutput, initial_state, stabilizer_step
 from controller.transform import (
     allocation_matrix,
@@ -40,6 +49,13 @@ __all__ = [
     "DOFS",
     "DofControllerParams",
     "DofTuning",
+    "FamilyMember",
+    "MassInteraction",
+    "RobustnessReport",
+    "evaluate_family",
+    "first_mass_where_robot_matters",
+    "mass_interaction_study",
+    "plant_family",
     "LoopResponse",
     "LoopSpec",
     "Margins",
