@@ -181,13 +181,18 @@ def _check_values(topic: str, df: pd.DataFrame, out: list[Finding]) -> None:
         if col in ("t", "log_time_ns", "stamp_ns") or df[col].dtype.kind != "f":
             continue
         v = df[col].to_numpy()
-        bad = ~np.isfinite(v)
-        if bad.any():
+        if v.size == 0:
+            continue
+        lo, hi = float(v.min()), float(v.max())  # two reductions, no temporaries: the common case
+        finite = np.isfinite(lo) and np.isfinite(hi)
+        bad = None
+        if not finite:
+            bad = ~np.isfinite(v)
             out.append(Finding("non_finite", topic, "error", f"{col}: {int(bad.sum())} NaN/inf values",
                                int(bad.sum()), _first_t(t, bad)))
         limit = ranges.get(col)
-        if limit is not None:
-            over = np.abs(np.where(bad, 0.0, v)) > limit
+        if limit is not None and not (finite and max(hi, -lo) <= limit):
+            over = np.abs(v if bad is None else np.where(bad, 0.0, v)) > limit
             if over.any():
                 out.append(Finding("range", topic, "error",
                                    f"{col}: {int(over.sum())} values beyond +-{limit:g} (max |{col}| = "
@@ -214,8 +219,9 @@ def _check_stabilizer(df: pd.DataFrame, out: list[Finding]) -> None:
                                _first_t(t[1:], bad)))
     if "mode" in df and len(df):
         m = df["mode"].to_numpy()
-        unknown = ~np.isin(m, [x.value for x in Mode])
-        if unknown.any():
+        known = [x.value for x in Mode]
+        unknown = ~np.isin(m, known) if int(m.max()) > max(known) or int(m.min()) < min(known) else None
+        if unknown is not None and unknown.any():
             out.append(Finding("mode", topic, "error",
                                f"{int(unknown.sum())} samples with unknown mode values {np.unique(m[unknown]).tolist()}",
                                int(unknown.sum()), _first_t(t, unknown)))

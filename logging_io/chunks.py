@@ -150,9 +150,16 @@ def gather_records(buf: np.ndarray, offsets: np.ndarray, schema: MessageSchema, 
         return np.zeros(0, dtype=rec)
     if buf.size < rec.itemsize or int(offsets.max()) > buf.size - rec.itemsize:
         raise ChunkDamage("message index points past the end of the chunk")
-    # every byte position as the start of a record: a zero-copy, overlapping structured view
-    view = np.ndarray(shape=(buf.size - rec.itemsize + 1,), dtype=rec, buffer=buf, offset=0, strides=(1,))
-    out = view[offsets.astype(np.intp)]
+    first = int(offsets[0])
+    if n == 1 or (int(offsets[-1]) - first == (n - 1) * rec.itemsize and np.all(np.diff(offsets) == rec.itemsize)):
+        # the channel's records lie back to back: one structured frombuffer, no copy
+        out = np.frombuffer(buf, dtype=rec, count=n, offset=first)
+    else:
+        # every byte position as the start of a record: a zero-copy, overlapping view of opaque
+        # records (a void gather is a plain memcpy per row, ~8x faster than a structured one)
+        view = np.ndarray(shape=(buf.size - rec.itemsize + 1,), dtype=np.dtype(f"V{rec.itemsize}"),
+                          buffer=buf, offset=0, strides=(1,))
+        out = view[offsets.astype(np.intp)].view(rec)
     ok = (
         (out["opcode"] == _OP_MESSAGE)
         & (out["length"] == schema.record_length_field)

@@ -13,6 +13,7 @@ from logging_io.schema import CDR_HEADER, MessageSchema
 __all__ = ["frame_to_records", "frame_columns"]
 
 _NS_PER_S = 1_000_000_000
+_OP_MESSAGE = 0x05
 _MAX_NS = (2**31 - 1) * _NS_PER_S  # builtin_interfaces/Time.sec is int32
 
 
@@ -40,15 +41,16 @@ def _integer_column(name: str, values: np.ndarray, topic: str) -> np.ndarray:
     return values
 
 
-def frame_to_records(schema: MessageSchema, frame: Any) -> tuple[np.ndarray, bytes]:
-    """Validate ``frame`` against ``schema`` and serialise every row as CDR message data.
+def frame_to_records(schema: MessageSchema, frame: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Validate ``frame`` against ``schema`` and lay every row out as an MCAP Message record.
 
     Returns
     -------
     log_time : ndarray of int64, shape (n,)
         ``log_time_ns`` [ns].
-    data : bytes
-        ``n * schema.data_size`` bytes, row ``i`` at ``[i*size, (i+1)*size)``.
+    records : ndarray of ``schema.record_dtype``, shape (n,)
+        Complete Message records (CDR data included); ``channel_id`` and ``sequence`` are 0,
+        the writer sets them.
     """
     cols = dict(frame_columns(frame))
     cols.pop("t", None)
@@ -92,22 +94,26 @@ def frame_to_records(schema: MessageSchema, frame: Any) -> tuple[np.ndarray, byt
     if n and max(int(log_time.max()), int(stamp.max())) > _MAX_NS:
         raise LogFrameError(f"{topic}: times must be below 2**31 s (int32 seconds of builtin_interfaces/Time)")
 
-    out = np.zeros(n, dtype=np.dtype([("h", "V4"), ("p", schema.payload_dtype)]))  # one CDR message per row
-    out["h"] = np.frombuffer(CDR_HEADER, dtype="V4")[0]
-    p = out["p"]
-    p["sec"] = stamp // _NS_PER_S
-    p["nanosec"] = stamp % _NS_PER_S
+    # one MCAP Message record per row (opcode .. publish_time, CDR header, payload)
+    out = np.zeros(n, dtype=schema.record_dtype)
+    out["opcode"] = _OP_MESSAGE
+    out["length"] = schema.record_length_field
+    out["log_time"] = log_time
+    out["publish_time"] = log_time  # publish_time == log_time (DESIGN.md section 3)
+    out["cdr_header"] = int.from_bytes(CDR_HEADER, "little")
+    out["sec"] = stamp // _NS_PER_S
+    out["nanosec"] = stamp % _NS_PER_S
     for f in schema.fields:
         if f.count == 1:
             v = arrays[f.name]
             if f.ros_type == "float64":
-                p[f.name] = v.astype(np.float64, copy=False)
+                out[f.name] = v.astype(np.float64, copy=False)
             else:
-                p[f.name] = _integer_column(f.name, v, topic)
+                if f.name == "mode" and n:
+                    bad = np.setdiff1d(np.unique(v), [m.value for m in Mode])
+                    if bad.size:
+                        Mode.parse(int(bad[0]))  # raises with the list of valid modes
+                out[f.name] = _integer_column(f.name, v, topic)
         else:
-            p[f.name] = np.stack([arrays[c].astype(np.float64, copy=False) for c in f.columns], axis=1)
-    if "mode" in p.dtype.names and n:
-        bad = np.setdiff1d(np.unique(arrays["mode"]), [m.value for m in Mode])
-        if bad.size:
-            Mode.parse(int(bad[0]))  # raises with the list of valid modes
-    return log_time, out.tobytes()
+            out[f.name] = np.stack([arrays[c].astype(np.float64, copy=False) for c in f.columns], axis=1)
+    return log_time, out

@@ -74,7 +74,7 @@ class LogWriter:
         self._channels: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
         self._last_key: dict[str, int] = {}
-        self._pending: list[tuple[np.ndarray, np.ndarray, int, bytes, int]] = []
+        self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # (order key, records) per write call
         self._finished = False
 
     # ------------------------------------------------------------------ lifecycle
@@ -86,8 +86,8 @@ class LogWriter:
         self.close()
 
     def open(self) -> "LogWriter":
-        """Create the file, write the header, schemas, channels and metadata records."""
-        from mcap.writer import CompressionType, IndexType, Writer
+        """Create the file, write the header and the metadata records."""
+        from logging_io.mcap_file import McapFileWriter
 
         if self._writer is not None:
             return self
@@ -96,22 +96,20 @@ class LogWriter:
             raise LogFrameError(f"chunk_size: expected an integer >= 1024 bytes; found {self.chunk_size!r}")
         if not (self.flush_interval_s > 0):
             raise LogFrameError(f"flush_interval_s: expected a number > 0 [s]; found {self.flush_interval_s!r}")
+        if self.truth is not None and not isinstance(self.truth, Mapping):
+            raise LogFrameError(f"truth: expected a dict or None; found {type(self.truth).__name__}")
+        config_record = encode_record(cfg)
+        truth_record = None if self.truth is None else encode_record(self.truth)
         try:
             self._file = open(Path(self.path), "wb")
         except OSError as exc:
-            raise LogFileError(f"cannot create log file {self.path}: {exc.strerror}. Check the directory exists and is writable.") from None
-        self._writer = Writer(
-            self._file,
-            chunk_size=self.chunk_size,
-            compression=CompressionType.ZSTD,
-            index_types=IndexType.ALL,
-        )
-        self._writer.start(profile=PROFILE, library=_LIBRARY)
-        self._writer.add_metadata(CONFIG_RECORD, encode_record(cfg))
-        if self.truth is not None:
-            if not isinstance(self.truth, Mapping):
-                raise LogFrameError(f"truth: expected a dict or None; found {type(self.truth).__name__}")
-            self._writer.add_metadata(TRUTH_RECORD, encode_record(self.truth))
+            raise LogFileError(
+                f"cannot create log file {self.path}: {exc.strerror}. Check the directory exists and is writable."
+            ) from None
+        self._writer = McapFileWriter(self._file, profile=PROFILE, library=_LIBRARY)
+        self._writer.add_metadata(CONFIG_RECORD, config_record)
+        if truth_record is not None:
+            self._writer.add_metadata(TRUTH_RECORD, truth_record)
         self._file.flush()
         return self
 
@@ -152,10 +150,8 @@ class LogWriter:
 
     def _channel(self, schema: MessageSchema) -> int:
         if schema.topic not in self._channels:
-            sid = self._writer.register_schema(schema.name, SCHEMA_ENCODING, schema.ros2msg.encode())
-            cid = self._writer.register_channel(
-                schema.topic, MESSAGE_ENCODING, sid, {"schema_version": SCHEMA_VERSION}
-            )
+            sid = self._writer.add_schema(schema.name, SCHEMA_ENCODING, schema.ros2msg.encode())
+            cid = self._writer.add_channel(schema.topic, MESSAGE_ENCODING, sid, {"schema_version": SCHEMA_VERSION})
             self._channels[schema.topic] = cid
             self._sequence[schema.topic] = 0
             self._last_key[schema.topic] = 0
@@ -167,57 +163,74 @@ class LogWriter:
                 f"LogWriter for {self.path} is not open; use it as a context manager "
                 "(`with LogWriter(...) as w:`) or call open() first."
             )
-        log_time, data = frame_to_records(schema, frame)
+        log_time, recs = frame_to_records(schema, frame)
         n = log_time.shape[0]
         if n == 0:
             return
         cid = self._channel(schema)
+        recs["channel_id"] = cid
+        seq0 = self._sequence[schema.topic]
+        recs["sequence"] = (np.arange(seq0, seq0 + n, dtype=np.uint64) & 0xFFFFFFFF).astype(np.uint32)
+        self._sequence[schema.topic] = seq0 + n
         # order key: running maximum of log time, so a channel's own order is kept while
         # channels interleave by time (non-monotonic stamps stay visible to the checks)
         key = np.maximum.accumulate(np.maximum(log_time, self._last_key[schema.topic]))
         self._last_key[schema.topic] = int(key[-1])
-        seq0 = self._sequence[schema.topic]
-        self._sequence[schema.topic] = seq0 + n
-        self._pending.append((key, log_time, cid, data, seq0))
-        newest = max(int(p[0][-1]) for p in self._pending)
-        oldest = min(int(p[0][0]) for p in self._pending)
+        self._pending.append((key, recs))
+        newest = max(int(k[-1]) for k, _ in self._pending)
+        oldest = min(int(k[0]) for k, _ in self._pending)
         if newest - oldest >= self.flush_interval_s * 1e9:
             self._flush(everything=False)
 
     def _flush(self, everything: bool) -> None:
-        """Write pending messages in time order (all, or those older than the newest - interval)."""
+        """Write pending messages in time order as chunks (all, or those older than newest - interval)."""
         if not self._pending:
             return
-        keys = np.concatenate([p[0] for p in self._pending])
-        times = np.concatenate([p[1] for p in self._pending])
-        cids = np.concatenate([np.full(p[0].shape[0], p[2], dtype=np.int64) for p in self._pending])
-        seqs = np.concatenate([np.arange(p[4], p[4] + p[0].shape[0], dtype=np.int64) for p in self._pending])
-        # where each message's bytes sit: (pending index, row) -> blob slice
-        part = np.concatenate([np.full(p[0].shape[0], k, dtype=np.int64) for k, p in enumerate(self._pending)])
-        row = np.concatenate([np.arange(p[0].shape[0], dtype=np.int64) for p in self._pending])
+        keys = np.concatenate([k for k, _ in self._pending])
+        part = np.concatenate([np.full(k.shape[0], j, np.int64) for j, (k, _) in enumerate(self._pending)])
+        row = np.concatenate([np.arange(k.shape[0], dtype=np.int64) for k, _ in self._pending])
+        size = np.array([r.dtype.itemsize for _, r in self._pending], np.int64)[part]
         order = np.argsort(keys, kind="stable")
         if not everything:
             cutoff = int(keys.max()) - int(self.flush_interval_s * 1e9)
             order = order[keys[order] <= cutoff]
-        sizes = [len(p[3]) // p[0].shape[0] for p in self._pending]
-        blobs = [p[3] for p in self._pending]
-        add = self._writer.add_message
-        for i in order.tolist():
-            k, r = int(part[i]), int(row[i])
-            s = sizes[k]
-            t = int(times[i])
-            add(int(cids[i]), t, blobs[k][r * s:(r + 1) * s], t, int(seqs[i]) & 0xFFFFFFFF)
-        self._file.flush()
+        if order.size:
+            # chunk boundaries: a new chunk whenever the running size passes chunk_size
+            end = np.cumsum(size[order])
+            chunk_of = (end - 1) // self.chunk_size
+            for c in np.unique(chunk_of):
+                self._write_chunk(order[chunk_of == c], part, row, size)
         written = np.zeros(keys.shape[0], dtype=bool)
         written[order] = True
-        keep = []
-        start = 0
-        for key, log_time, cid, blob, seq0 in self._pending:
+        keep, start = [], 0
+        for key, recs in self._pending:
             n = key.shape[0]
             left = np.flatnonzero(~written[start:start + n])
             start += n
             if left.size:  # keys are non-decreasing within a part, so what is left is a suffix
-                j = int(left[0])
-                s = len(blob) // n
-                keep.append((key[j:], log_time[j:], cid, blob[j * s:], seq0 + j))
+                keep.append((key[left[0]:], recs[left[0]:]))
         self._pending = keep
+
+    def _write_chunk(self, sel: np.ndarray, part: np.ndarray, row: np.ndarray, size: np.ndarray) -> None:
+        """Lay the selected messages (in file order) out in one buffer and write it as a chunk."""
+        offsets = np.r_[0, np.cumsum(size[sel])[:-1]].astype(np.uint64)
+        total = int(offsets[-1] + size[sel[-1]])
+        buf = np.zeros(total, np.uint8)
+        index: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for j in np.unique(part[sel]).tolist():
+            mine = part[sel] == j
+            recs = self._pending[j][1][row[sel][mine]]
+            off = offsets[mine]
+            # overlapping one-byte-stride view: element i is a record starting at byte i; opaque
+            # (void) records make the scatter a plain memcpy per row
+            void = np.dtype(f"V{recs.dtype.itemsize}")
+            view = np.ndarray(shape=(total - void.itemsize + 1,), dtype=void, buffer=buf, strides=(1,))
+            view[off.astype(np.intp)] = recs.view(void)
+            index.setdefault(int(recs["channel_id"][0]), []).append((recs["log_time"], off))
+        merged = {}
+        for cid, pieces in index.items():
+            t = np.concatenate([p[0] for p in pieces])
+            o = np.concatenate([p[1] for p in pieces])
+            k = np.argsort(o, kind="stable")
+            merged[cid] = (t[k], o[k])
+        self._writer.write_chunk(buf.tobytes(), merged)

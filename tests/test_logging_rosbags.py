@@ -54,6 +54,7 @@ def test_cdr_bytes_match_rosbags_serializer():
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     from logging_io.frames import frame_to_records
+    from logging_io.schema import MESSAGE_HEADER_SIZE
 
     store = get_typestore(Stores.ROS2_HUMBLE)
     for schema in SCHEMAS.values():
@@ -62,8 +63,7 @@ def test_cdr_bytes_match_rosbags_serializer():
     Time = store.types["builtin_interfaces/msg/Time"]
     for topic, schema in SCHEMAS.items():
         frame = frames[topic]
-        _, blob = frame_to_records(schema, frame)
-        size = schema.data_size
+        _, recs = frame_to_records(schema, frame)
         Msg = store.types[schema.name]
         for i in range(len(frame["log_time_ns"])):
             ns = int(frame["log_time_ns"][i])
@@ -74,4 +74,4 @@ def test_cdr_bytes_match_rosbags_serializer():
                 else:
                     kw[f.name] = np.array([frame[c][i] for c in f.columns])
             ref = bytes(store.serialize_cdr(Msg(**kw), schema.name))
-            assert blob[i * size:(i + 1) * size] == ref, (topic, i)
+            assert recs[i : i + 1].tobytes()[MESSAGE_HEADER_SIZE:] == ref, (topic, i)

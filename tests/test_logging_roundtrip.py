@@ -166,3 +166,47 @@ def test_mode_enum():
     assert Mode.parse("blocked") is Mode.blocked and Mode.parse(2) is Mode.ident_open
     with pytest.raises(LogFrameError, match="0 off"):
         Mode.parse("on")
+
+
+def test_file_is_valid_mcap_with_indexes_and_crcs(tmp_path, frames):
+    """mcap's own readers accept the file: CRCs (chunks, data section), statistics, indexes."""
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, DataEnd, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    p = tmp_path / "v.mcap"
+    _write(p, frames, truth={"params": {}})
+    with open(p, "rb") as f:
+        records = list(StreamReader(f, validate_crcs=True, emit_chunks=True).records)  # raises on a bad CRC
+    chunks = [r for r in records if isinstance(r, Chunk)]
+    assert all(c.compression == "zstd" and c.uncompressed_crc != 0 for c in chunks)
+    assert [r for r in records if isinstance(r, DataEnd)][0].data_section_crc != 0
+    assert sum(isinstance(r, MessageIndex) for r in records) >= len(chunks)
+    counts = {t: len(fr["log_time_ns"]) for t, fr in frames.items()}
+    with open(p, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        topic_of = {c.id: c.topic for c in summary.channels.values()}
+        assert {topic_of[k]: v for k, v in summary.statistics.channel_message_counts.items()} == counts
+        assert len(summary.chunk_indexes) == summary.statistics.chunk_count == len(chunks)
+        assert {m.name for m in summary.metadata_indexes} == {"esu.config", "esu.truth"}
+        seen = {}
+        for _schema, channel, message in reader.iter_messages():
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+            assert message.publish_time == message.log_time
+        assert seen == counts
+        assert reader.get_header().profile == "ros2"
+
+
+def test_chunks_are_flushed_about_once_a_second(tmp_path):
+    """A crashed writer loses at most about flush_interval_s of data: chunks span <= ~1 s."""
+    from mcap.reader import make_reader
+
+    frames = synthetic_frames(5.0, np.random.default_rng(2), truth=False, start_time_ns=CONFIG["start_time_ns"])
+    p = tmp_path / "f.mcap"
+    _write(p, frames, block_s=0.1)
+    with open(p, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    spans = np.array([c.message_end_time - c.message_start_time for c in chunks]) * 1e-9
+    assert spans.max() <= 1.0 + 1e-9 and len(chunks) >= 5
+    assert max(c.uncompressed_size for c in chunks) <= (1 << 20) + 200
