@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from esu.errors import EsuError
 
-__all__ = ["ReplayError", "ReplayInputError", "ReplayDataError"]
+__all__ = ["ReplayError", "ReplayInputError", "ReplayDataError", "ReplayFileError"]
 
 
 class ReplayError(EsuError, RuntimeError):
@@ -17,3 +17,7 @@ class ReplayInputError(EsuError, ValueError):
 
 class ReplayDataError(EsuError, ValueError):
     """A log lacks what the replay needs (channel, mode, columns) or holds unusable values."""
+
+
+class ReplayFileError(EsuError, OSError):
+    """A model, controller or spec file cannot be read, or a report cannot be written."""

@@ -1,0 +1,31 @@
+"""``esu demo``: ``esu validate`` on the shipped example datasets (what ``make demo`` runs)."""
+
+from __future__ import annotations
+
+import argparse
+
+from esu.cli._common import progress
+from esu.cli.cmd_validate import add_common_arguments, finish
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser, default_report="demo_report")
+
+
+def run(args: argparse.Namespace) -> int:
+    import datasets
+    from replay.errors import ReplayDataError
+    from replay.files import load_spec
+    from replay.pipeline import NamedLog, run_pipeline
+
+    infos = datasets.list()
+    if not infos:
+        raise ReplayDataError("no shipped datasets found (datasets/data/manifest.json); build them with "
+                              "python -m datasets.build")
+    logs = []
+    for info in infos:
+        progress(f"loading dataset {info.name}")
+        logs.append(NamedLog(info.name, datasets.load(info.name)))
+    spec = load_spec(args.spec) if args.spec else None
+    result = run_pipeline(logs, spec=spec, seed=args.seed, progress=progress)
+    return finish(result, args, "ESU demo: shipped datasets")

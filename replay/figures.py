@@ -1,0 +1,173 @@
+"""Report figures (matplotlib, Agg backend; each function returns a Figure and never shows it)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from replay.predict import Prediction
+from replay.validation import Validation, error_psd
+
+__all__ = ["error_time_figure", "spectra_figure", "bode_figure", "model_figure", "envelope"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def envelope(t: np.ndarray, y: np.ndarray, n_buckets: int = 3000) -> tuple[np.ndarray, np.ndarray]:
+    """Min/max envelope of a long signal (keeps every peak), ``(2 n_buckets,)`` points."""
+    t = np.asarray(t)
+    y = np.asarray(y)
+    if y.size <= 2 * n_buckets:
+        return t, y
+    k = -(-y.size // n_buckets)  # ceil: the last bucket is padded with the last sample
+    pad = k * n_buckets - y.size
+    yb = np.r_[y, np.repeat(y[-1:], pad)].reshape(n_buckets, k)
+    tb = np.r_[t, np.repeat(t[-1:], pad)].reshape(n_buckets, k)
+    i_min, i_max = yb.argmin(axis=1), yb.argmax(axis=1)
+    rows = np.arange(n_buckets)
+    first = np.minimum(i_min, i_max)
+    second = np.maximum(i_min, i_max)
+    tt = np.c_[tb[rows, first], tb[rows, second]].ravel()
+    yy = np.c_[yb[rows, first], yb[rows, second]].ravel()
+    return tt, yy
+
+
+def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: float | None = 20.0, title: str = ""):
+    """Tool error over time without and with stabilization (the paper's Figs. 5-7)."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True)
+    sig, dist = p.signals, p.disturbance
+    ax = axes[0]
+    ax.plot(*envelope(dist.t, -dist.d[:, 0] * 1e6), color="0.45", lw=0.8, label="unstabilized (robot motion at the tool)")
+    ax.set_ylabel("e_tau [µm]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or "tool error without and with stabilization")
+    ax = axes[1]
+    ax.plot(*envelope(sig.t, -sig.y_meas[:, 0] * 1e6), color="tab:cyan", lw=0.6, alpha=0.8, label="predicted, as the sensors show it")
+    if v is not None:
+        ax.plot(*envelope(v.t_measured, v.e_measured_sensed * 1e6), color="tab:orange", lw=0.6, alpha=0.7, label="measured run, sensors")
+        if v.e_truth is not None:
+            ax.plot(*envelope(v.t_measured[: v.e_truth.size], v.e_truth * 1e6), color="k", lw=0.7, label="measured run, truth")
+    ax.plot(*envelope(sig.t, -sig.y_true[:, 0] * 1e6), color="tab:blue", lw=0.8, label="predicted, true tool error")
+    if limit_um:
+        for s in (-1, 1):
+            ax.axhline(s * limit_um, color="tab:red", ls="--", lw=0.8)
+    ax.axvline(p.spec.settle_s, color="0.6", ls=":", lw=0.8)
+    ax.set_ylabel("e_tau stabilized [µm]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[2]
+    ax.plot(*envelope(sig.t, -sig.y_meas[:, 1] * 1e6), color="tab:cyan", lw=0.6, alpha=0.8, label="predicted, sensors")
+    ax.plot(*envelope(sig.t, -sig.y_true[:, 1] * 1e6), color="tab:blue", lw=0.8, label="predicted, true")
+    ax.set_ylabel("e_phi stabilized [µrad]")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="upper right", fontsize=8)
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def spectra_figure(p: Prediction, v: Validation | None = None, title: str = ""):
+    """Amplitude spectral densities of the tool error, unstabilized and stabilized."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    fs = p.disturbance.fs_hz
+    keep = p.signals.t >= p.spec.settle_s
+    curves = [("unstabilized", -p.disturbance.d[keep, 0], "0.45"),
+              ("predicted true", -p.signals.y_true[keep, 0], "tab:blue"),
+              ("predicted sensed", -p.signals.y_meas[keep, 0], "tab:cyan")]
+    for label, e, color in curves:
+        f, psd = error_psd(e, fs)
+        ax.loglog(f[1:], np.sqrt(psd[1:]) * 1e6, color=color, lw=0.9, label=label)
+    if v is not None:
+        ax.loglog(v.f_hz[1:], np.sqrt(v.psd_measured_sensed[1:]) * 1e6, color="tab:orange", lw=0.8, label="measured sensed")
+        if v.psd_truth is not None:
+            ax.loglog(v.f_hz[1:], np.sqrt(v.psd_truth[1:]) * 1e6, color="k", lw=0.8, label="measured truth")
+    ax.set_xlabel("f [Hz]")
+    ax.set_ylabel("ASD of e_tau [µm/√Hz]")
+    ax.set_title(title or "spectra of the tool error")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def bode_figure(model: Any, config: Any, title: str = ""):
+    """Closed-loop ``tau_d -> tau`` (Fig. 4), loop gain and sensitivity of the translational DOF."""
+    from controller.loop import loop_response, loop_spec
+
+    plt = _plt()
+    f = np.logspace(0, math.log10(0.45 * config.fs_hz), 3000)
+    r = loop_response(loop_spec(model.tau, config, "tau"), f)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    a1.loglog(f, np.abs(r.P) * np.abs(1.0 / r.P[0]), color="0.5", lw=0.9, label="plant P / P(0)")
+    a1.loglog(f, np.abs(r.G), color="tab:blue", lw=1.0, label="closed loop G = tau/tau_d")
+    a1.loglog(f, np.abs(r.L), color="tab:green", lw=0.8, label="loop gain L")
+    a1.loglog(f, np.abs(r.S), color="tab:red", lw=0.8, label="sensitivity S")
+    a1.set_ylabel("magnitude")
+    a1.legend(fontsize=8)
+    a1.set_title(title or "loop of the translational DOF (cf. paper Fig. 4)")
+    a2.semilogx(f, np.degrees(np.unwrap(np.angle(r.G))), color="tab:blue", lw=1.0, label="G")
+    a2.semilogx(f, np.degrees(np.unwrap(np.angle(r.P))), color="0.5", lw=0.9, label="P")
+    a2.set_ylabel("phase [deg]")
+    a2.set_xlabel("f [Hz]")
+    a2.legend(fontsize=8)
+    for a in (a1, a2):
+        a.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _draw_dof(dof: Any, rng: np.random.Generator):
+    """One random model of a DOF from its parameter standard deviations (NaN -> not varied)."""
+    import dataclasses
+
+    def jitter(obj: Any) -> Any:
+        changes = {}
+        for fld in dataclasses.fields(obj):
+            if fld.name.endswith("_std"):
+                continue
+            std = getattr(obj, fld.name + "_std", float("nan"))
+            val = getattr(obj, fld.name)
+            if isinstance(val, float) and math.isfinite(std) and std > 0:
+                changes[fld.name] = abs(val + std * rng.standard_normal())
+        return dataclasses.replace(obj, **changes)
+
+    return dataclasses.replace(dof, platform=jitter(dof.platform), robot_pairs=tuple(jitter(r) for r in dof.robot_pairs))
+
+
+def model_figure(model: Any, label: str = "", n_draws: int = 40, seed: int = 0):
+    """Frequency responses of both DOF of the plant model with a ±1 sigma band from its uncertainty."""
+    plt = _plt()
+    rng = np.random.default_rng(seed)
+    f = np.logspace(0, math.log10(500.0), 1500)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.3))
+    for ax, name, unit in zip(axes, ("tau", "phi"), ("m/N", "rad/(N m)")):
+        dof = model.dof(name)
+        draws = []
+        for _ in range(n_draws):
+            try:
+                draws.append(np.abs(_draw_dof(dof, rng).frequency_response(f)))
+            except Exception:  # noqa: BLE001 - an invalid draw (e.g. zero crossing) is skipped
+                continue
+        if draws:
+            D = np.array(draws)
+            lo, hi = np.percentile(D, [16, 84], axis=0)
+            ax.fill_between(f, lo, hi, color="tab:blue", alpha=0.25, lw=0, label="±1σ (parameter draws)")
+        ax.loglog(f, np.abs(dof.frequency_response(f)), color="tab:blue", lw=1.0, label="model")
+        ax.set_title(f"{name}: |P| [{unit}]")
+        ax.set_xlabel("f [Hz]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(label or "plant model")
+    fig.tight_layout()
+    return fig

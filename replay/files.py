@@ -1,0 +1,44 @@
+"""Reading the JSON inputs of a replay (model, controller, spec) with clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable, TypeVar
+
+from replay.errors import ReplayFileError
+
+__all__ = ["read_json_file", "load_model", "load_controller", "load_spec"]
+
+T = TypeVar("T")
+
+
+def read_json_file(path: str | Path, parse: Callable[[str], T], what: str) -> T:
+    """Read ``path`` and parse it with ``parse`` (a ``from_json``); says what was expected if absent."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ReplayFileError(f"cannot read the {what} file {p}: {exc.strerror or exc}; expected a JSON file "
+                              f"written by the toolkit") from exc
+    return parse(text)
+
+
+def load_model(path: str | Path) -> Any:
+    """A :class:`sysid.PlantModel` from JSON (``esu identify -o``)."""
+    from sysid.model import PlantModel
+
+    return read_json_file(path, PlantModel.from_json, "plant model (esu identify -o model.json)")
+
+
+def load_controller(path: str | Path) -> Any:
+    """A :class:`controller.ControllerConfig` from JSON (``esu tune -o``)."""
+    from controller.config import ControllerConfig
+
+    return read_json_file(path, ControllerConfig.from_json, "controller (esu tune -o controller.json)")
+
+
+def load_spec(path: str | Path) -> Any:
+    """A :class:`replay.Spec` from JSON."""
+    from replay.metrics import Spec
+
+    return read_json_file(path, Spec.from_json, "replay spec")

@@ -1,0 +1,183 @@
+"""The validation pipeline behind ``esu validate`` and ``esu demo``: identify -> tune -> replay -> compare.
+
+Runs are sorted by their unit mode: identification runs (``ident_open``/``ident_closed``) give the
+plant, reference runs (``blocked``) the disturbance, stabilized runs the measurement the
+prediction is compared with. A reference run and a stabilized run belong together when their
+scenario (or file stem) is the same apart from a ``reference``/``stabilized`` suffix.
+
+Per pair three replays are made:
+
+* ``<ref> -> measured controller``: the reference run's disturbance under the controller that ran in
+  the measured stabilized run (from its ``esu.config``), compared with that run (the accuracy check);
+* ``<ref> -> tuned controller``: the same disturbance under the freshly tuned controller (the verdict
+  for the new design);
+* ``<stab> (Kalman) -> measured controller``: the disturbance reconstructed from the stabilized run
+  itself, replayed under its own controller (checks the unknown-input Kalman path).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from replay.disturbance import disturbance_from_log, run_geometry
+from replay.errors import ReplayDataError
+from replay.metrics import Spec
+from replay.predict import predict
+from replay.report import RunResult
+from replay.validation import validate_prediction
+
+__all__ = ["NamedLog", "PipelineResult", "classify", "pair_key", "identify_model", "run_pipeline"]
+
+_MODE_NAMES = {0: "off", 1: "stabilizing", 2: "ident_open", 3: "ident_closed", 4: "blocked"}
+
+
+@dataclass(frozen=True, eq=False)
+class NamedLog:
+    """A read log (:class:`logging_io.Log`) with the name it is reported under."""
+
+    name: str
+    log: Any
+
+
+@dataclass(frozen=True, eq=False)
+class PipelineResult:
+    """Everything ``esu validate`` reports."""
+
+    runs: list[RunResult]
+    model: Any
+    model_label: str
+    config: Any
+    tuning_steps: tuple[str, ...] = ()
+    notes: list[str] = field(default_factory=list)
+
+
+def classify(log: Any) -> str:
+    """``"ident"``, ``"reference"``, ``"stabilized"`` or ``"other"`` from the majority unit mode."""
+    df = log.stabilizer
+    if "mode" not in df or len(df) == 0:
+        return "other"
+    modes = np.asarray(df["mode"]).astype(int)
+    m = int(np.bincount(modes).argmax())
+    return {2: "ident", 3: "ident", 4: "reference", 1: "stabilized"}.get(m, "other")
+
+
+def pair_key(nl: NamedLog) -> str:
+    """The trajectory key of a run: its scenario (or file stem) without ``reference``/``stabilized``."""
+    name = str(nl.log.config.get("scenario") or Path(nl.name).stem)
+    return re.sub(r"[_-]?(reference|stabili[sz]ed|blocked)$", "", name)
+
+
+def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = (),
+                   progress: Callable[[str], None] | None = None) -> tuple[Any, str]:
+    """Identify the plant from the identification runs (the first one that succeeds).
+
+    Falls back to the truth plant stored in a simulated run (``esu.truth`` ``plant_model``) only when
+    identification is impossible, and says so in the label.
+    """
+    from sysid.model import PlantModel
+
+    say = progress or (lambda _m: None)
+    reasons = []
+    try:
+        from sysid.plant_id import PlantIdentifier
+    except ImportError as exc:  # pragma: no cover - sysid always ships PlantIdentifier now
+        PlantIdentifier = None
+        reasons.append(f"sysid identification unavailable ({exc})")
+    if PlantIdentifier is not None:
+        for nl in ident:
+            geo = run_geometry(nl.log.config)
+            say(f"identify: {nl.name}")
+            try:
+                idf = PlantIdentifier().fit(
+                    nl.log.stabilizer, fs_hz=geo["fs_hz"], d_m=geo["d_m"], actuator_arm_m=geo["actuator_arm_m"],
+                    force_constant_n_per_a=geo["force_constant_n_per_a"], excitation=nl.log.config.get("excitation"),
+                    sources=(nl.name,),
+                )
+                return idf.model_, f"identified from {nl.name} ({idf.model_.provenance.method})"
+            except Exception as exc:  # noqa: BLE001 - try the next run, report why at the end
+                reasons.append(f"{nl.name}: {type(exc).__name__}: {exc}")
+    for nl in list(ident) + list(fallback):
+        truth = nl.log.truth or {}
+        if "plant_model" in truth:
+            why = "; ".join(reasons) if reasons else "no identification run given"
+            return (PlantModel.from_dict(truth["plant_model"]),
+                    f"TRUTH plant of {nl.name} (simulator), NOT identified: {why}")
+    raise ReplayDataError(
+        "no plant model: identification failed or no identification run was given, and no run carries a truth "
+        f"plant. Give an ident_open/ident_closed run. Details: {'; '.join(reasons) or 'none'}"
+    )
+
+
+def _measured_controller(nl: NamedLog) -> Any:
+    from controller.config import ControllerConfig
+
+    c = nl.log.config.get("controller")
+    if not c:
+        raise ReplayDataError(f"{nl.name}: the stabilized run's esu.config has no 'controller'; "
+                              "cannot replay under the controller that ran")
+    return ControllerConfig.from_dict(c)
+
+
+def run_pipeline(
+    logs: Sequence[NamedLog],
+    *,
+    spec: Spec | None = None,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> PipelineResult:
+    """Identify, tune, replay every reference (and stabilized) run and compare; see the module docstring."""
+    from controller.config import ControllerConfig, DofControllerParams
+    from controller.tuning import tune
+
+    say = progress or (lambda _m: None)
+    spec = spec or Spec()
+    groups: dict[str, list[NamedLog]] = {"ident": [], "reference": [], "stabilized": [], "other": []}
+    for nl in logs:
+        groups[classify(nl.log)].append(nl)
+    notes = [f"runs: {', '.join(f'{k}: {len(v)}' for k, v in groups.items() if v)}"]
+    if not groups["reference"] and not groups["stabilized"]:
+        raise ReplayDataError("nothing to replay: expected at least one reference (blocked) or stabilized run")
+    model, label = identify_model(groups["ident"], fallback=groups["reference"] + groups["stabilized"], progress=say)
+    first = (groups["reference"] + groups["stabilized"])[0]
+    geo = run_geometry(first.log.config)
+    say("tune: PPF + PI on the plant model")
+    placeholder = DofControllerParams(kp=0.0)
+    base = ControllerConfig(tau=placeholder, phi=placeholder, fs_hz=geo["fs_hz"], d_m=geo["d_m"],
+                            actuator_arm_m=geo["actuator_arm_m"],
+                            force_constant_n_per_a=tuple(geo["force_constant_n_per_a"]))
+    tuned = tune(model, base=base)
+    steps = tuple(str(s) for s in getattr(tuned, "steps", ()))
+    stab_by_key = {pair_key(s): s for s in groups["stabilized"]}
+    runs: list[RunResult] = []
+    rng_seed = np.random.SeedSequence(seed)
+    seeds = iter(rng_seed.spawn(3 * (len(groups["reference"]) + len(groups["stabilized"])) + 1))
+    paired = set()
+    for ref in groups["reference"]:
+        dist = disturbance_from_log(ref.log, model, source=ref.name, progress=say)
+        stab = stab_by_key.get(pair_key(ref))
+        if stab is not None:
+            paired.add(stab.name)
+            measured_cfg = _measured_controller(stab)
+            say(f"replay: {ref.name} under the controller of {stab.name}")
+            p = predict(dist, model, measured_cfg, spec=spec, rng=np.random.default_rng(next(seeds)))
+            v = validate_prediction(p, stab.log, name=stab.name)
+            runs.append(RunResult(f"{ref.name} -> measured controller", p, v))
+        say(f"replay: {ref.name} under the tuned controller")
+        p = predict(dist, model, tuned.config, spec=spec, rng=np.random.default_rng(next(seeds)))
+        runs.append(RunResult(f"{ref.name} -> tuned controller", p, None))
+    for stab in groups["stabilized"]:
+        dist = disturbance_from_log(stab.log, model, source=stab.name, progress=say)
+        cfg = _measured_controller(stab)
+        say(f"replay: {stab.name} (Kalman-reconstructed disturbance) under its own controller")
+        p = predict(dist, model, cfg, spec=spec, rng=np.random.default_rng(next(seeds)))
+        v = validate_prediction(p, stab.log, name=stab.name)
+        runs.append(RunResult(f"{stab.name} (Kalman) -> measured controller", p, v))
+        if stab.name not in paired:
+            p = predict(dist, model, tuned.config, spec=spec, rng=np.random.default_rng(next(seeds)))
+            runs.append(RunResult(f"{stab.name} (Kalman) -> tuned controller", p, None))
+    return PipelineResult(runs, model, label, tuned.config, steps, notes)
