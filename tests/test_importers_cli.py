@@ -46,7 +46,7 @@ def test_dry_run_writes_nothing_and_prints_the_summary(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "stabilizer: 100 samples" in text
     assert "stabilizer.x_r <- 'right' [um] x1e-06 -> [m]" in text
-    assert "not imported: noise" in text
+    assert "not imported from rig.csv: noise" in text
 
 
 def test_bad_input_is_one_line_with_exit_code_2(tmp_path, capsys):
@@ -61,3 +61,25 @@ def test_bad_input_is_one_line_with_exit_code_2(tmp_path, capsys):
 def test_every_schema_field_has_a_quantity():
     """The importer knows the quantity (and so the units) of every field the log schema has."""
     assert set(QUANTITY) == {TIME_FIELD, *STABILIZER_FIELDS, *ROBOT_FIELDS}
+
+
+def test_convert_joins_a_robot_file_with_a_clock_offset(tmp_path, capsys):
+    from logging_io import read_log
+    from test_importers_helpers import robot_truth
+
+    s, path = _source(tmp_path)
+    r = robot_truth(n=10)
+    cols = {"timestamp": r["controller_time"]}
+    cols.update({f"actual_q_{k}": r[f"q_{k}"] for k in range(6)})
+    cols.update({f"actual_TCP_pose_{k}": r[f"tcp_pose_{k}"] for k in range(6)})
+    robot_csv = write_text_table(tmp_path / "robot.csv", cols, sep=",")
+    out = tmp_path / "joined.mcap"
+    code = main(["convert", str(path), str(out), "--map", "t=ms:ms", "--map", "x_l=left:mm", "--map", "x_r=right:mm",
+                 "--mode", "stabilizing", "--robot", str(robot_csv), "--robot-offset-s", "0.005"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "rig.csv (csv) + robot.csv (rtde_csv)" in text and "robot clock offset 0.005000 s (given)" in text
+    log = read_log(out)
+    assert log.robot["log_time_ns"].iloc[0] == 5_000_000
+    np.testing.assert_array_equal(log.robot["q_1"].to_numpy(), r["q_1"])
+    assert log.config["import_robot"]["format"] == "rtde_csv"

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the library is imported inside run() only
+    from logging_io.importers import ConversionRecord
 
 __all__ = ["add_arguments", "run"]
 
@@ -31,6 +35,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="refuse instead of filling absent optional fields (counter, setpoints, ...)")
     parser.add_argument("--decimal", default=".", help="decimal mark of CSV values (default '.')")
     parser.add_argument("--variable", help="dSPACE MAT: name of the measurement struct if there are several")
+    parser.add_argument("--robot", metavar="ROBOT_FILE",
+                        help="robot record from another file (e.g. an RTDE CSV) joined to IN's stabilizer record")
+    parser.add_argument("--robot-format", choices=["csv", "rtde_csv", "dspace_mat", "mdf4"],
+                        help="format of ROBOT_FILE (default: detected)")
+    parser.add_argument("--robot-map", dest="robot_maps", action="append", default=[], metavar="FIELD=COLUMN[:UNIT]",
+                        help="mapping for ROBOT_FILE (repeatable)")
+    parser.add_argument("--robot-offset-s", type=float,
+                        help="time of ROBOT_FILE's first sample after IN's first sample [s] (default: from "
+                             "both files' absolute start times)")
     parser.add_argument("--dry-run", action="store_true", help="check and report, write nothing")
     parser.add_argument("--json", action="store_true", help="print the conversion record as JSON")
 
@@ -58,20 +71,39 @@ def run(args: argparse.Namespace) -> int:
     progress(f"reading {args.source}")
     imported = import_file(args.source, format=args.format, mapping=mapping if mapping.fields else None,
                            options=options, **reader_options)
+    if args.robot:
+        from logging_io.importers import combine
+
+        progress(f"reading {args.robot}")
+        robot_mapping = ColumnMapping.parse(args.robot_maps)
+        robot = import_file(args.robot, format=args.robot_format,
+                            mapping=robot_mapping if robot_mapping.fields else None)
+        offset = None if args.robot_offset_s is None else int(round(args.robot_offset_s * 1e9))
+        imported = combine(imported, robot, robot_offset_ns=offset)
     if not args.dry_run:
         progress(f"writing {args.output}")
         write_imported(imported, args.output)
-    record = imported.record
     if args.json:
         print_json({"output": None if args.dry_run else args.output, "config": imported.config})
         return 0
-    print(f"{record.source_file} ({record.format}) -> {'(dry run)' if args.dry_run else args.output}")
-    for channel, n in record.samples.items():
-        frame = imported.channels[channel]
+    records = [imported.record] + ([robot.record] if args.robot else [])
+    sources = " + ".join(f"{r.source_file} ({r.format})" for r in records)
+    print(f"{sources} -> {'(dry run)' if args.dry_run else args.output}")
+    for channel, frame in imported.channels.items():
         duration = float(frame["t"].iloc[-1] - frame["t"].iloc[0])
-        print(f"  {channel}: {n} samples, {duration:.3f} s")
+        print(f"  {channel}: {len(frame)} samples, {duration:.3f} s from t = {float(frame['t'].iloc[0]):.6f} s")
     print(f"  fs_hz {imported.config['fs_hz']:g}, mode {imported.config['mode']}, "
           f"start_time_ns {imported.config['start_time_ns']}")
+    if "clocks" in imported.config:
+        clocks = imported.config["clocks"]
+        print(f"  robot clock offset {clocks['robot_offset_ns'] / 1e9:.6f} s ({clocks['how']})")
+    for record in records:
+        _print_record(record)
+    return 0
+
+
+def _print_record(record: "ConversionRecord") -> None:
+    """What one import converted, filled and left out."""
     for c in record.conversions:
         factor = "" if c.factor == 1.0 and c.scale == 1.0 else f" x{c.scale * c.factor:g}"
         print(f"  {c.channel}.{c.field} <- {c.source!r} [{c.unit or '-'}]{factor} -> [{c.si_unit or '-'}]")
@@ -80,7 +112,6 @@ def run(args: argparse.Namespace) -> int:
     if record.unused_columns:
         shown = ", ".join(record.unused_columns[:12])
         more = f" (+{len(record.unused_columns) - 12} more)" if len(record.unused_columns) > 12 else ""
-        print(f"  not imported: {shown}{more}")
+        print(f"  not imported from {record.source_file}: {shown}{more}")
     for note in record.notes:
         print(f"  note: {note}")
-    return 0

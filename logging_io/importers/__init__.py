@@ -5,6 +5,7 @@ and unused column is recorded in the ``esu.config`` metadata under ``"import"``.
 """
 
 from logging_io.importers.assemble import assemble, effective_mapping
+from logging_io.importers.combine import combine
 from logging_io.importers.convert import convert, write_imported
 from logging_io.importers.csv_generic import read_csv
 from logging_io.importers.dispatch import FORMATS, detect_format, import_file, read_source
@@ -33,6 +34,7 @@ __all__ = [
     "convert",
     "import_file",
     "write_imported",
+    "combine",
     "read_source",
     "detect_format",
     "FORMATS",

@@ -367,6 +367,7 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
     # a date-time column states the start itself (all channels of a table share that column)
     file_start = min(absolute_ns.values()) if absolute_ns else table.start_time_ns
     start_ns = options.start_time_ns if options.start_time_ns is not None else (file_start or 0)
+    start_from = "option" if options.start_time_ns is not None else ("file" if file_start is not None else "default")
     filled: list[FilledField] = []
     notes: list[str] = []
     frames: dict[str, pd.DataFrame] = {}
@@ -410,6 +411,7 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
         samples={ch: int(f.shape[0]) for ch, f in frames.items()},
         info=dict(table.info),
         notes=tuple(notes),
+        start_time_from=start_from,
     )
     config: dict[str, Any] = {
         "schema_version": CONFIG_SCHEMA_VERSION,

@@ -14,10 +14,13 @@ from logging_io.importers.errors import ImportError_
 from logging_io.metadata import to_json_value
 from logging_io.importers.fields import ROBOT, ROBOT_FIELDS, STABILIZER, STABILIZER_FIELDS, TIME_FIELD
 
-__all__ = ["RECORD_SCHEMA_VERSION", "FieldConversion", "FilledField", "ConversionRecord", "ImportedLog"]
+__all__ = ["RECORD_SCHEMA_VERSION", "START_TIME_SOURCES", "FieldConversion", "FilledField", "ConversionRecord", "ImportedLog"]
 
 #: Schema version of :class:`ConversionRecord` JSON ("major.minor").
 RECORD_SCHEMA_VERSION = "1.0"
+
+#: Where ``start_time_ns`` came from: the options, the file itself, or the default 0.
+START_TIME_SOURCES = ("option", "file", "default")
 
 #: DataFrame columns per channel, as ``read_log`` returns them (docs/interfaces.md).
 COLUMNS: Mapping[str, tuple[str, ...]] = {
@@ -87,6 +90,9 @@ class ConversionRecord:
         Format-specific facts (dialect, MAT version, declared sample period, ...).
     notes
         Plain-language remarks (e.g. a declared rate that disagrees with the time column).
+    start_time_from
+        Where ``start_time_ns`` came from (:data:`START_TIME_SOURCES`): only ``"option"`` and
+        ``"file"`` are absolute clock times; ``"default"`` is 0 = the first sample.
     """
 
     source_file: str
@@ -99,7 +105,14 @@ class ConversionRecord:
     samples: Mapping[str, int]
     info: Mapping[str, Any] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    start_time_from: str = "default"
     schema_version: str = RECORD_SCHEMA_VERSION
+
+    def __post_init__(self) -> None:
+        if self.start_time_from not in START_TIME_SOURCES:
+            raise ImportError_(
+                f"start_time_from must be one of {START_TIME_SOURCES}; found {self.start_time_from!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict with ``schema_version``."""
@@ -116,6 +129,7 @@ class ConversionRecord:
             "samples": dict(self.samples),
             "info": to_json_value(self.info),
             "notes": list(self.notes),
+            "start_time_from": self.start_time_from,
         }
 
     def to_json(self) -> str:
@@ -142,6 +156,7 @@ class ConversionRecord:
             samples=dict(data["samples"]),
             info=dict(data.get("info", {})),
             notes=tuple(data.get("notes", ())),
+            start_time_from=data.get("start_time_from", "default"),
             schema_version=version,
         )
 
