@@ -32,9 +32,9 @@ class LogWriter:
     A context manager: ``finish()`` (summary, indexes, footer) always runs on exit, also when
     the block raises. Chunks are zstd-compressed, about ``chunk_size`` bytes, with all indexes
     (``IndexType.ALL``); messages are written in time order across channels, with
-    ``log_time == publish_time``; the file is flushed whenever pending data spans
-    ``flush_interval_s`` of log time, so a crash loses about that much. Timestamps come only
-    from the frames; nothing reads the wall clock.
+    ``log_time == publish_time``; when data comes in blocks (a recorder), the file is flushed
+    whenever pending data spans ``flush_interval_s`` of log time, so a crash loses about that
+    much. Timestamps come only from the frames; nothing reads the wall clock.
 
     Parameters
     ----------
@@ -47,7 +47,11 @@ class LogWriter:
     chunk_size : int
         Target uncompressed chunk size [bytes], default 1 MiB.
     flush_interval_s : float
-        Log time [s] of data held before it is written and flushed, default 1 s.
+        Log time [s] of data held before it is written and flushed, default 1 s. Writes that
+        each carry more than this (bulk writes of a whole run, channel after channel) are
+        held until ``close()`` so the channels still interleave in time order.
+    max_pending_bytes : int
+        Most record bytes held in memory before writing anyway (default 512 MiB).
 
     Examples
     --------
@@ -63,12 +67,14 @@ class LogWriter:
         *,
         chunk_size: int = 1 << 20,
         flush_interval_s: float = 1.0,
+        max_pending_bytes: int = 512 * 2**20,
     ) -> None:
         self.path = path
         self.config = config
         self.truth = truth
         self.chunk_size = chunk_size
         self.flush_interval_s = flush_interval_s
+        self.max_pending_bytes = max_pending_bytes
         self._writer: Any = None
         self._file: Any = None
         self._channels: dict[str, int] = {}
@@ -76,6 +82,8 @@ class LogWriter:
         self._last_key: dict[str, int] = {}
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # (order key, records) per write call
         self._finished = False
+        self._bulk = False
+        self._pending_bytes = 0
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> "LogWriter":
@@ -177,9 +185,15 @@ class LogWriter:
         key = np.maximum.accumulate(np.maximum(log_time, self._last_key[schema.topic]))
         self._last_key[schema.topic] = int(key[-1])
         self._pending.append((key, recs))
+        interval_ns = self.flush_interval_s * 1e9
+        # a call carrying more than one flush interval is a bulk write (a simulator handing over
+        # a whole run): hold everything so the channels still interleave in time order, up to
+        # max_pending_bytes; a recorder's small blocks are flushed about once per interval
+        self._bulk = self._bulk or int(key[-1]) - int(key[0]) > interval_ns
+        self._pending_bytes += recs.nbytes
         newest = max(int(k[-1]) for k, _ in self._pending)
         oldest = min(int(k[0]) for k, _ in self._pending)
-        if newest - oldest >= self.flush_interval_s * 1e9:
+        if (not self._bulk and newest - oldest >= interval_ns) or self._pending_bytes > self.max_pending_bytes:
             self._flush(everything=False)
 
     def _flush(self, everything: bool) -> None:
@@ -210,6 +224,7 @@ class LogWriter:
             if left.size:  # keys are non-decreasing within a part, so what is left is a suffix
                 keep.append((key[left[0]:], recs[left[0]:]))
         self._pending = keep
+        self._pending_bytes = sum(r.nbytes for _, r in keep)
 
     def _write_chunk(self, sel: np.ndarray, part: np.ndarray, row: np.ndarray, size: np.ndarray) -> None:
         """Lay the selected messages (in file order) out in one buffer and write it as a chunk."""

@@ -120,6 +120,23 @@ def test_time_order_across_channels(tmp_path, frames):
     assert len(times) == n
 
 
+def test_bulk_writes_channel_after_channel_are_merged_in_time_order(tmp_path, frames):
+    """A simulator hands over whole channels one after the other: the file is still in time order."""
+    from mcap.reader import make_reader
+
+    p = tmp_path / "bulk.mcap"
+    with LogWriter(p, CONFIG) as w:
+        w.write_stabilizer(frames[TOPIC_STABILIZER])
+        w.write_robot_state(frames[TOPIC_ROBOT])
+        w.write_truth(frames[TOPIC_TRUTH])
+    with open(p, "rb") as f:
+        times = [m.log_time for _s, _c, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert np.all(np.diff(times) >= 0) and len(times) == sum(len(fr["log_time_ns"]) for fr in frames.values())
+    log = read_log(p)
+    for topic, frame in frames.items():
+        np.testing.assert_array_equal(log.topics[topic]["log_time_ns"].to_numpy(), frame["log_time_ns"])
+
+
 def test_writer_refuses_bad_frames(tmp_path, frames):
     stab = dict(frames[TOPIC_STABILIZER])
     with LogWriter(tmp_path / "bad.mcap", CONFIG) as w:
