@@ -95,6 +95,7 @@ def frf_periodic(
     *,
     lines: Sequence[int] | None = None,
     discard_periods: int = 1,
+    smooth_lines: int | None = None,
 ) -> Frf:
     """FRF of periodic data by averaging the spectra of whole periods.
 
@@ -120,6 +121,12 @@ def frf_periodic(
         whose input amplitude exceeds 1 % of the largest.
     discard_periods : int
         Leading periods dropped as transient.
+    smooth_lines : int, optional
+        Average the (co)variances over this many neighbouring excited lines (odd number). With
+        few periods the per-line variance has only ``2 (P - 1)`` degrees of freedom and weights
+        ``1 / var`` would be erratic; the noise spectrum is smooth, so pooling neighbours is
+        safe except right at a noise resonance. Default: 1 for ``P >= 6`` periods, else
+        ``2 ceil(6 / (P - 1)) + 1``.
 
     Returns
     -------
@@ -155,6 +162,9 @@ def frf_periodic(
     s2U = np.sum(np.abs(dU) ** 2, axis=0) / (P - 1) / P
     s2Y = np.sum(np.abs(dY) ** 2, axis=0) / (P - 1) / P
     s2YU = np.sum(dY * np.conj(dU), axis=0) / (P - 1) / P
+    w = int(smooth_lines) if smooth_lines is not None else (1 if P >= 6 else 2 * math.ceil(6 / (P - 1)) + 1)
+    if w > 1 and k.size > w:
+        s2U, s2Y, s2YU = (_moving_average(a, w) for a in (s2U, s2Y, s2YU))
     var = np.abs(H) ** 2 * (s2Y / np.abs(Ym) ** 2 + s2U / np.abs(Um) ** 2
                             - 2.0 * np.real(s2YU / (Ym * np.conj(Um))))
     var = np.maximum(var, np.finfo(float).tiny)
@@ -162,6 +172,15 @@ def frf_periodic(
     coh = np.abs(Ym) ** 2 / (np.abs(Ym) ** 2 + s2Y * P)
     return Frf(f_hz=k * fs_hz / N, H=H, var=var, coherence=coh, n_avg=P, method="periodic", fs_hz=float(fs_hz),
                u_power=np.abs(Um) ** 2)
+
+
+def _moving_average(a: np.ndarray, w: int) -> np.ndarray:
+    """Centred moving average over ``w`` samples, shrinking the window at the ends."""
+    c = np.concatenate([[0], np.cumsum(a)])
+    h = w // 2
+    i = np.arange(a.size)
+    lo, hi = np.maximum(i - h, 0), np.minimum(i + h + 1, a.size)
+    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def _welch_spectra(u, y, fs_hz, nperseg, window, overlap):

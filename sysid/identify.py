@@ -19,6 +19,7 @@ from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch
 from sysid.ml import MlFit, ml_fit
 from sysid.model import DofModel, PlatformMode, RobotPair
 from sysid.rational import complex_modes
+from sysid.subspace import SubspaceResult, subspace_modes
 from sysid.stabilization import StabilizationDiagram, best_delay_sk, stabilization_diagram
 from sysid.validation import Validation, validate
 
@@ -91,6 +92,9 @@ class DofIdentifier:
         Fraction of the record (at the end) held out for validation.
     max_lag : int
         Correlation lags [decimated samples] of the residual tests.
+    subspace_check : bool
+        Cross-check the modes with decimated PO-MOESP on the time data (open loop only; in closed
+        loop a direct subspace fit is biased like any direct method).
 
     Attributes
     ----------
@@ -106,6 +110,9 @@ class DofIdentifier:
         Why that order.
     stabilization_ : StabilizationDiagram
     validation_ : Validation or None
+    subspace_ : SubspaceResult or None
+        The time-domain cross-check; ``subspace_diff_`` holds the relative frequency differences
+        of its modes to the chosen model (``platform``, ``pole_k``, ``zero_k``).
     warnings_ : list of str
         Everything suspicious (also issued as :class:`SysidWarning`).
     band_hz_ : (float, float)
@@ -115,7 +122,8 @@ class DofIdentifier:
     def __init__(self, *, band_hz: tuple[float, float] = (4.0, 60.0), n_pairs: int | None = None,
                  max_pairs: int = 2, estimator: str = "auto", nperseg: int | None = None,
                  resolution_hz: float | None = None, settle_s: float = 5.0, fit_delay: bool = True,
-                 min_coherence: float = 0.5, holdout_fraction: float = 0.2, max_lag: int = 100) -> None:
+                 min_coherence: float = 0.5, holdout_fraction: float = 0.2, max_lag: int = 100,
+                 subspace_check: bool = True) -> None:
         self.band_hz = band_hz
         self.n_pairs = n_pairs
         self.max_pairs = max_pairs
@@ -127,6 +135,7 @@ class DofIdentifier:
         self.min_coherence = min_coherence
         self.holdout_fraction = holdout_fraction
         self.max_lag = max_lag
+        self.subspace_check = subspace_check
 
     # ------------------------------------------------------------------------------------
     def _warn(self, msg: str) -> None:
@@ -223,6 +232,31 @@ class DofIdentifier:
                        f"(lowest {float(np.min(b.coherence)):.2f}); they are down-weighted by their variance")
         self.band_hz_ = (float(b.f_hz.min()), float(b.f_hz.max()))
         return b
+
+    def _cross_check(self, u: np.ndarray, y: np.ndarray, fs_hz: float) -> None:
+        self.subspace_: SubspaceResult | None = None
+        self.subspace_diff_: dict[str, float] = {}
+        closed = self.estimator_ in ("two-stage", "indirect")
+        if not self.subspace_check or closed:
+            return
+        m = self.model_
+        try:
+            res = subspace_modes(u, y, fs_hz, 2 * (1 + len(m.robot_pairs)), band_hz=self.band_hz_)
+        except SysidError as exc:
+            self._warn(f"subspace cross-check skipped: {exc}")
+            return
+        self.subspace_ = res
+        d = {"platform": _nearest_rel(res.poles, m.platform.f_hz)}
+        for i, p in enumerate(m.robot_pairs):
+            d[f"pole_{i}"] = _nearest_rel(res.poles, p.pole_f_hz)
+            d[f"zero_{i}"] = _nearest_rel(res.zeros, p.zero_f_hz)
+        self.subspace_diff_ = d
+        if not res.stable:
+            self._warn("the subspace cross-check model is unstable; its modes are not a confirmation")
+        worst = max((v for v in d.values() if math.isfinite(v)), default=math.nan)
+        if not math.isfinite(worst) or worst > 0.02:
+            self._warn(f"the subspace cross-check disagrees: largest relative frequency difference "
+                       f"{worst:.3g} (> 2 %) or a mode not found ({d})")
 
     # ------------------------------------------------------------------------------------
     def fit(self, u: np.ndarray, y: np.ndarray, fs_hz: float, *, excitation: Mapping[str, Any] | None = None,
@@ -338,6 +372,7 @@ class DofIdentifier:
             self._warn(f"the chosen model leaves chi2/dof = {fits[chosen].reduced_chi2:.1f} (> 4): unmodelled "
                        "dynamics or underestimated noise; standard deviations are inflated accordingly")
         self.model_ = model
+        self._cross_check(u[:n_fit], y[:n_fit], float(fs_hz))
         self.validation_: Validation | None = None
         if n_hold > 0:
             try:
@@ -347,6 +382,10 @@ class DofIdentifier:
             except SysidError as exc:
                 self._warn(f"validation skipped: {exc}")
         return self
+
+
+def _nearest_rel(found: np.ndarray, f: float) -> float:
+    return float(np.min(np.abs(found[:, 0] - f)) / f) if found.size else math.nan
 
 
 def _with_gain_refit(model: DofModel, frf: Frf) -> DofModel:
