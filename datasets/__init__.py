@@ -8,12 +8,15 @@
 
 from datasets.errors import DatasetError, SimulationError, UnknownDatasetError
 from datasets.params import PARAM_RANGES, RigConfig, TruthParams
+from datasets.registry import DatasetInfo, info, load, path
+from datasets.registry import list_datasets as list  # noqa: A001 - the contract name datasets.list()
 from datasets.scenarios import SCENARIOS, Scenario, get_scenario
 from datasets.simulator import SimResult, nominal_controller, simulate, truth_plant
 from datasets.trajectory import Move, Trajectory
 
 __all__ = [
     "DatasetError",
+    "DatasetInfo",
     "Move",
     "PARAM_RANGES",
     "RigConfig",
@@ -25,7 +28,11 @@ __all__ = [
     "TruthParams",
     "UnknownDatasetError",
     "get_scenario",
+    "info",
+    "list",
+    "load",
     "nominal_controller",
+    "path",
     "simulate",
     "truth_plant",
 ]

@@ -190,7 +190,10 @@ class RigConfig:
     stop_stiffness_n_per_m, stop_damping_n_s_per_m : float
         Hard-stop contact stiffness and damping [N/m, N s/m].
     sensor_lsb_m : float
-        Sensor quantization step [m].
+        Sensor quantization step [m] (binary: 2^-23 m ~ 0.12 um, a 16-bit ADC over ~7.8 mm).
+    current_lsb_a : float
+        Quantization of the desired current (the analog command's DAC) and of the drives'
+        measured current (their ADC) [A] (2^-13 A ~ 0.12 mA).
     sensor_coloured_corner_hz : float
         Corner frequency of the coloured sensor noise [Hz].
     platform_offset_m : float
@@ -212,7 +215,8 @@ class RigConfig:
     stroke_m: float = 2.5e-3
     stop_stiffness_n_per_m: float = 2.0e6
     stop_damping_n_s_per_m: float = 200.0
-    sensor_lsb_m: float = 1.0e-7
+    sensor_lsb_m: float = 2.0**-23
+    current_lsb_a: float = 2.0**-13
     sensor_coloured_corner_hz: float = 5.0
     platform_offset_m: float = 0.06
     sensor_offset_m: float = 0.03

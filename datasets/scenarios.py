@@ -91,8 +91,8 @@ class Scenario:
 
 _X0, _X1 = PATH_X_M
 _FAST = Trajectory(_X0, (Move(_X1, 1.0, "min_jerk", 0.6), Move(_X0, 1.0, "min_jerk", 0.6)), t_start_s=0.5)
-_SLOW = Trajectory(0.80, (Move(0.95, 0.03, "min_jerk", 0.3),), t_start_s=0.3)
-_PUSH = Trajectory(_X0, (Move(_X1, 0.1, "constant", 2.0),), t_start_s=0.5)
+_SLOW = Trajectory(0.88, (Move(0.96, 0.03, "min_jerk", 0.25),), t_start_s=0.25)
+_PUSH = Trajectory(_X0, (Move(_X1, 0.1, "constant", 1.5),), t_start_s=0.5)
 
 
 def _horizontal(speed: str, traj: Trajectory, mode: str, what: str) -> Scenario:
@@ -109,15 +109,16 @@ SCENARIOS: dict[str, Scenario] = {
                                  "multisine, tau on even and phi on odd lines, 3 logged periods of 2 s")
             for p in ("a", "b", "c")
         ],
-        Scenario("ident_closed_loop", "ident_closed", 6.0, pose="b", preroll_s=4.0, excitation_peak_n=3.0,
+        Scenario("ident_closed_loop", "ident_closed", 6.0, pose="b", preroll_s=4.0, excitation_peak_n=2.0,
+                 excitation_band_hz=(1.0, 200.0),
                  description="closed-loop identification at pose b: multisine added to the running stabilizer"),
-        _horizontal("003mps", _SLOW, "blocked", "0.03 m/s minimum-jerk move over part of the path (0.80 -> 0.95 m), springs blocked"),
-        _horizontal("003mps", _SLOW, "stabilizing", "0.03 m/s minimum-jerk move over part of the path (0.80 -> 0.95 m), stabilized"),
-        _horizontal("1mps", _FAST, "blocked", "1 m/s minimum-jerk forward and backward over the whole path, springs blocked"),
-        _horizontal("1mps", _FAST, "stabilizing", "1 m/s minimum-jerk forward and backward over the whole path, stabilized"),
-        Scenario("push_reference", "blocked", 8.0, trajectory=_PUSH, push_force_n=40.0,
+        _horizontal("003mps", _SLOW, "blocked", "0.03 m/s (peak) minimum-jerk move over part of the path (0.88 -> 0.96 m), springs blocked"),
+        _horizontal("003mps", _SLOW, "stabilizing", "0.03 m/s (peak) minimum-jerk move over part of the path (0.88 -> 0.96 m), stabilized"),
+        _horizontal("1mps", _FAST, "blocked", "1 m/s (peak) minimum-jerk forward and backward over the whole path, springs blocked"),
+        _horizontal("1mps", _FAST, "stabilizing", "1 m/s (peak) minimum-jerk forward and backward over the whole path, stabilized"),
+        Scenario("push_reference", "blocked", 7.0, trajectory=_PUSH, push_force_n=40.0,
                  description="0.1 m/s constant-velocity move (high jerk at start and stop), 40 N push on the elbow 4-6 s, springs blocked"),
-        Scenario("push_stabilized", "stabilizing", 8.0, trajectory=_PUSH, push_force_n=40.0,
+        Scenario("push_stabilized", "stabilizing", 7.0, trajectory=_PUSH, push_force_n=40.0,
                  description="0.1 m/s constant-velocity move (high jerk at start and stop), 40 N push on the elbow 4-6 s, stabilized"),
         Scenario("standstill_off", "off", 2.0, pose="b", description="robot standing at pose b, unit off (free platform)"),
     ]

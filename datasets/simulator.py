@@ -39,6 +39,9 @@ SIMULATOR_VERSION = "1.0"
 GEAR_NOISE_STANDSTILL = 0.2
 #: joint speed at which the gear noise reaches its full level [rad/s]
 GEAR_NOISE_FULL_SPEED = 0.3
+#: resolution of the stored truth channel [m] and [rad]
+TRUTH_RESOLUTION_M = 2.0**-32
+TRUTH_RESOLUTION_RAD = 2.0**-28
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +77,11 @@ class SimResult:
             w.write_robot_state(self.robot)
             w.write_truth(self.truth_samples)
         return path
+
+
+def _quantize(x: np.ndarray, lsb: float) -> np.ndarray:
+    """Round to a multiple of ``lsb`` (``q = lsb round(x / lsb)``)."""
+    return np.round(np.asarray(x) / lsb) * lsb
 
 
 @functools.lru_cache(maxsize=4)
@@ -147,7 +155,9 @@ def _excitation(sc: Scenario, rig: RigConfig, n_total: int) -> tuple[np.ndarray,
     # allocation (docs/interfaces.md): F_l = u_tau/2 + u_phi/(2 r_a), F_r = u_tau/2 - u_phi/(2 r_a); i = F / k_f
     i_l = (forces["tau"] / 2 + forces["phi"] / (2 * ra)) / kf
     i_r = (forces["tau"] / 2 - forces["phi"] / (2 * ra)) / kf
-    return np.column_stack([i_l, i_r]), desc
+    # the excitation current passes the same DAC as the controller's command (still exactly periodic)
+    lsb = rig.current_lsb_a
+    return _quantize(np.column_stack([i_l, i_r]), lsb), desc
 
 
 def _robot_frame(t: np.ndarray, X: np.ndarray, p: np.ndarray, every: int, t0_ns: int, fs: float) -> pd.DataFrame:
@@ -186,6 +196,7 @@ def simulate(
     seed: int,
     *,
     truth: TruthParams | None = None,
+    truth_seed: int | None = None,
     rig: RigConfig | None = None,
     controller_config: Any = None,
     duration_s: float | None = None,
@@ -203,6 +214,9 @@ def simulate(
         log, bit for bit.
     truth : TruthParams, optional
         Use these instead of drawing them (e.g. :meth:`TruthParams.nominal`).
+    truth_seed : int, optional
+        Draw the truth parameters from this seed instead of ``seed`` (one physical rig, several
+        runs with their own noise: the shipped datasets share one ``truth_seed``).
     rig : RigConfig, optional
         Rig configuration (default :class:`RigConfig`).
     controller_config : controller.ControllerConfig, optional
@@ -217,11 +231,14 @@ def simulate(
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(sc, Scenario):
         raise DatasetError(f"scenario must be a name or a Scenario; found {type(sc).__name__}")
-    if not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise DatasetError(f"seed must be a non-negative integer; found {seed!r}")
+    for name, value in (("seed", seed), ("truth_seed", 0 if truth_seed is None else truth_seed)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
+            raise DatasetError(f"{name} must be a non-negative integer; found {value!r}")
     rig = rig or RigConfig()
     seq = np.random.SeedSequence(int(seed))
     rng_params, rng_gear, rng_sensor = (np.random.default_rng(s) for s in seq.spawn(3))
+    if truth_seed is not None:
+        rng_params = np.random.default_rng(np.random.SeedSequence(int(truth_seed)).spawn(3)[0])
     truth = truth if truth is not None else TruthParams.draw(rng_params)
     fs = rig.fs_hz
     dt = 1.0 / fs
@@ -259,6 +276,7 @@ def simulate(
     noise = sensor_noise(rng_sensor, n, fs, truth.sensor_white_noise_m, truth.sensor_coloured_noise_m,
                          rig.sensor_coloured_corner_hz)
     lsb = rig.sensor_lsb_m
+    ilsb = rig.current_lsb_a
     X = np.empty((n, K.NX))
     meas = np.empty((n, 2))
     ctrl_cfg = None
@@ -275,8 +293,9 @@ def simulate(
             xr = round((yr - gap[1] + noise[k, 1]) / lsb) * lsb
             meas[k, 0], meas[k, 1] = xl, xr
             il, ir = stab.step(xl, xr)
-            U[k, 13] = il + exc[k, 0]
-            U[k, 14] = ir + exc[k, 1]
+            # the analog current command passes a DAC of resolution current_lsb_a
+            U[k, 13] = round((il + exc[k, 0]) / ilsb) * ilsb
+            U[k, 14] = round((ir + exc[k, 1]) / ilsb) * ilsb
             K.advance(x, U[k:k + 1], p, dt, rig.substeps)
             if progress is not None and k % block == 0:
                 progress(k / n)
@@ -290,7 +309,7 @@ def simulate(
     readings = np.empty((n, 4))
     K.tool_readings(X, p, gap, readings)
     if not sc.controlled:
-        meas = np.round((readings[:, 0:2] + noise) / lsb) * lsb
+        meas = _quantize(readings[:, 0:2] + noise, lsb)
     if progress is not None:
         progress(1.0)
 
@@ -308,16 +327,20 @@ def simulate(
         "counter": np.arange(n_log, dtype=np.uint64),
         "x_l": meas[s, 0], "x_r": meas[s, 1],
         "i_des_l": U[s, 13], "i_des_r": U[s, 14],
-        "i_meas_l": Xl[:, 16], "i_meas_r": Xl[:, 17],
+        "i_meas_l": _quantize(Xl[:, 16], ilsb), "i_meas_r": _quantize(Xl[:, 17], ilsb),
         "tau_d": np.zeros(n_log), "phi_d": np.zeros(n_log),
         "exc_l": exc[s, 0], "exc_r": exc[s, 1],
         "mode": np.full(n_log, int(Mode[sc.mode]), dtype=np.uint8),
     })
     # e = setpoint - true DOF (setpoints 0); flange = readings of the rigidly attached tool
+    # stored to TRUTH_RESOLUTION_M (2^-32 m ~ 0.23 nm) / TRUTH_RESOLUTION_RAD: binary rounding far below
+    # any error of interest that lets the chunk compressor drop the meaningless mantissa bits
     truth_frame = pd.DataFrame({
         "log_time_ns": log_ns,
-        "e_tau": -(rd[:, 0] + rd[:, 1]) / 2, "e_phi": -(rd[:, 0] - rd[:, 1]) / d,
-        "flange_tau": (rd[:, 2] + rd[:, 3]) / 2, "flange_phi": (rd[:, 2] - rd[:, 3]) / d,
+        "e_tau": _quantize(-(rd[:, 0] + rd[:, 1]) / 2, TRUTH_RESOLUTION_M),
+        "e_phi": _quantize(-(rd[:, 0] - rd[:, 1]) / d, TRUTH_RESOLUTION_RAD),
+        "flange_tau": _quantize((rd[:, 2] + rd[:, 3]) / 2, TRUTH_RESOLUTION_M),
+        "flange_phi": _quantize((rd[:, 2] - rd[:, 3]) / d, TRUTH_RESOLUTION_RAD),
     })
     every = int(round(fs / rig.robot_state_rate_hz))
     robot_frame = _robot_frame(t, Xl, p, every, start_time_ns, fs)
@@ -339,6 +362,7 @@ def simulate(
         "start_time_ns": int(start_time_ns),
         "scenario": sc.name,
         "seed": int(seed),
+        "truth_seed": None if truth_seed is None else int(truth_seed),
         "simulator_version": SIMULATOR_VERSION,
         "sensor_calibration": {"lsb_m": lsb, "zero": "readings are 0 at the start pose (static equilibrium)"},
         "clocks": {"stabilizer": {"offset_ns": 0}, "robot": {"offset_ns": 0}},

@@ -1,0 +1,54 @@
+"""``esu simulate SCENARIO -o run.mcap --seed N``: run the truth simulator and write its log."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", nargs="?", help="scenario name (see --list)")
+    parser.add_argument("-o", "--output", help="output MCAP file")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the truth draw and all noise (default 0)")
+    parser.add_argument("--truth-seed", type=int, default=None,
+                        help="draw the truth parameters from this seed instead (the shipped datasets use 2026)")
+    parser.add_argument("--nominal", action="store_true", help="use the nominal truth parameters (no draw)")
+    parser.add_argument("--duration", type=float, default=None, help="override the logged duration [s]")
+    parser.add_argument("--list", action="store_true", help="list the scenarios and exit")
+    parser.add_argument("--json", action="store_true", help="print the run's truth summary as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    from datasets import SCENARIOS, TruthParams, simulate
+    from datasets.errors import DatasetError
+    from esu.cli._common import print_json, progress
+
+    if args.list:
+        rows = [{"scenario": s.name, "mode": s.mode, "duration_s": s.duration_s, "description": s.description}
+                for s in SCENARIOS.values()]
+        if args.json:
+            print_json(rows)
+        else:
+            for r in rows:
+                print(f"{r['scenario']:<30} {r['mode']:<13} {r['duration_s']:>7.3f} s  {r['description']}")
+        return 0
+    if not args.scenario or not args.output:
+        raise DatasetError("esu simulate needs a SCENARIO and -o OUTPUT.mcap; see `esu simulate --list`")
+    last = [-1]
+
+    def report(frac: float) -> None:
+        pct = int(frac * 10) * 10
+        if pct != last[0]:
+            last[0] = pct
+            progress(f"simulating {args.scenario}: {pct} %")
+
+    res = simulate(args.scenario, args.seed, truth=TruthParams.nominal() if args.nominal else None,
+                   truth_seed=args.truth_seed, duration_s=args.duration, progress=report)
+    path = res.write(args.output)
+    s = res.truth["summary"]
+    if args.json:
+        print_json({"output": str(path), "scenario": args.scenario, "seed": args.seed, "truth_seed": args.truth_seed,
+                    "summary": s, "plant": res.truth["plant"], "params": res.truth["params"]})
+    else:
+        print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB): {args.scenario}, seed {args.seed}, "
+              f"max |e_tau| = {s['e_tau_max_abs_m'] * 1e6:.1f} um, max |e_phi| = {s['e_phi_max_abs_rad'] * 1e6:.1f} urad")
+    return 0
