@@ -47,6 +47,7 @@ def test_dry_run_writes_nothing_and_prints_the_summary(tmp_path, capsys):
     assert "stabilizer: 100 samples" in text
     assert "stabilizer.x_r <- 'right' [um] x1e-06 -> [m]" in text
     assert "not imported from rig.csv: noise" in text
+    assert "checks: ok" in text
 
 
 def test_bad_input_is_one_line_with_exit_code_2(tmp_path, capsys):
@@ -83,3 +84,16 @@ def test_convert_joins_a_robot_file_with_a_clock_offset(tmp_path, capsys):
     assert log.robot["log_time_ns"].iloc[0] == 5_000_000
     np.testing.assert_array_equal(log.robot["q_1"].to_numpy(), r["q_1"])
     assert log.config["import_robot"]["format"] == "rtde_csv"
+
+
+def test_checks_flag_values_implausible_in_si_and_strict_refuses(tmp_path, capsys):
+    path = tmp_path / "wrong_unit.csv"
+    # millimetre values declared as metres: the log checks see 1.5 m displacements
+    path.write_text("t [s],x_l [m],x_r [m]\n0,1.5,1.6\n0.0002,1.5,1.6\n0.0004,1.5,1.6\n", encoding="utf-8")
+    out = tmp_path / "o.mcap"
+    assert main(["convert", str(path), str(out), "--mode", "off"]) == 0
+    text = capsys.readouterr().out
+    assert "error: /esu/stabilizer x_l: 3 values beyond" in text and "wrong units?" in text
+    out.unlink()
+    assert main(["convert", str(path), str(out), "--mode", "off", "--strict"]) == 2
+    assert "fail the log checks" in capsys.readouterr().err and not out.exists()

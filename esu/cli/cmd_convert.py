@@ -44,6 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot-offset-s", type=float,
                         help="time of ROBOT_FILE's first sample after IN's first sample [s] (default: from "
                              "both files' absolute start times)")
+    parser.add_argument("--strict", action="store_true",
+                        help="write nothing when the log checks find errors (e.g. values implausible in SI: wrong units?)")
     parser.add_argument("--dry-run", action="store_true", help="check and report, write nothing")
     parser.add_argument("--json", action="store_true", help="print the conversion record as JSON")
 
@@ -51,7 +53,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Import ``args.source`` and write ``args.output``; prints a summary (or JSON)."""
     from esu.cli._common import print_json, progress
-    from logging_io.importers import ColumnMapping, ImportOptions, MappingError, import_file, write_imported
+    from logging_io.importers import (
+        ColumnMapping,
+        ImportError_,
+        ImportOptions,
+        MappingError,
+        import_file,
+        write_imported,
+    )
 
     mapping = ColumnMapping.load(args.mapping) if args.mapping else ColumnMapping()
     mapping = mapping.merged(ColumnMapping.parse(args.maps))
@@ -80,11 +89,19 @@ def run(args: argparse.Namespace) -> int:
                             mapping=robot_mapping if robot_mapping.fields else None)
         offset = None if args.robot_offset_s is None else int(round(args.robot_offset_s * 1e9))
         imported = combine(imported, robot, robot_offset_ns=offset)
+    checks = imported.checks()
+    if args.strict and not checks.ok:
+        errors = "; ".join(f.message for f in checks.findings if f.severity == "error")
+        raise ImportError_(
+            f"the imported data fail the log checks ({errors}); expected plausible SI values. Check the units "
+            f"of the mapping, or drop --strict to write anyway"
+        )
     if not args.dry_run:
         progress(f"writing {args.output}")
         write_imported(imported, args.output)
     if args.json:
-        print_json({"output": None if args.dry_run else args.output, "config": imported.config})
+        print_json({"output": None if args.dry_run else args.output, "config": imported.config,
+                    "checks": checks.to_dict()})
         return 0
     records = [imported.record] + ([robot.record] if args.robot else [])
     sources = " + ".join(f"{r.source_file} ({r.format})" for r in records)
@@ -99,6 +116,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  robot clock offset {clocks['robot_offset_ns'] / 1e9:.6f} s ({clocks['how']})")
     for record in records:
         _print_record(record)
+    print("  checks: ok" if not checks.findings else "  checks:")
+    for f in checks.findings:
+        print(f"    {f.severity}: {f.topic} {f.message}")
     return 0
 
 

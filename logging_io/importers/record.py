@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 import pandas as pd
@@ -13,6 +13,9 @@ import pandas as pd
 from logging_io.importers.errors import ImportError_
 from logging_io.metadata import to_json_value
 from logging_io.importers.fields import ROBOT, ROBOT_FIELDS, STABILIZER, STABILIZER_FIELDS, TIME_FIELD
+
+if TYPE_CHECKING:
+    from logging_io.checks import CheckReport
 
 __all__ = ["RECORD_SCHEMA_VERSION", "START_TIME_SOURCES", "FieldConversion", "FilledField", "ConversionRecord", "ImportedLog"]
 
@@ -192,6 +195,15 @@ class ImportedLog:
             ns = frame["log_time_ns"].to_numpy()
             if ns.dtype != np.int64 or (ns.size > 1 and np.any(np.diff(ns) <= 0)):
                 raise ImportError_(f"{channel} log_time_ns must be strictly increasing int64")
+
+    def checks(self) -> "CheckReport":
+        """The log checks (:func:`logging_io.run_checks`: drops, time order, NaN, plausible ranges,
+        jitter) on the imported tables, as ``read_log`` would report them for the written file."""
+        from logging_io.checks import run_checks
+        from logging_io.schema import TOPIC_ROBOT, TOPIC_STABILIZER
+
+        topics = {TOPIC_STABILIZER: self.stabilizer, TOPIC_ROBOT: self.robot}
+        return run_checks({k: v for k, v in topics.items() if v is not None}, self.config)
 
     @property
     def channels(self) -> dict[str, pd.DataFrame]:
