@@ -146,3 +146,14 @@ def test_struct_array_stored_field_wise_as_cells_reads_the_same(tmp_path):
         field_wise[key] = {f: [rec[f] for rec in meas[key]] for f in meas[key][0]}
     b = import_file(write_dspace_mat_v73(tmp_path / "b.mat", field_wise), options=ImportOptions(mode="off"))
     assert b.stabilizer.equals(by_element.stabilizer)
+
+
+def test_a_mapping_unit_overriding_the_files_is_noted(tmp_path):
+    s = stabilizer_truth(n=20)
+    meas = dspace_measurement(s)
+    path = write_dspace_mat_v5(tmp_path / "override.mat", meas)
+    log = import_file(path, mapping={"x_l": {"column": "Model Root/Sensors/x_l", "unit": "um"}},
+                      options=ImportOptions(mode="off"))
+    np.testing.assert_allclose(log.stabilizer["x_l"].to_numpy(), s["x_l"] / MM * 1e-6, rtol=RTOL)
+    assert log.record.notes == (
+        "stabilizer.x_l: the mapping's unit 'um' overrides the file's 'mm' for 'Model Root/Sensors/x_l'",)

@@ -30,6 +30,7 @@ from logging_io.importers.options import ImportOptions
 from logging_io.importers.record import COLUMNS, ConversionRecord, FieldConversion, FilledField, ImportedLog
 from logging_io.importers.source import SourceTable
 from logging_io.importers.timing import channel_time, config_rate_hz, measured_rate_hz
+from logging_io.importers.units import normalize_unit
 from logging_io.modes import Mode
 
 __all__ = ["assemble", "effective_mapping"]
@@ -137,7 +138,12 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
     start_ns = options.start_time_ns if options.start_time_ns is not None else (file_start or 0)
     start_from = "option" if options.start_time_ns is not None else ("file" if file_start is not None else "default")
     filled: list[FilledField] = []
-    notes: list[str] = []
+    notes: list[str] = [
+        f"{c.channel}.{c.field}: the mapping's unit {c.unit!r} overrides the file's {file_unit!r} for {c.source!r}"
+        for c in conversions
+        if (file_unit := table.signals[c.source].unit) and normalize_unit(file_unit) != normalize_unit(c.unit)
+        and not c.unit.startswith("ISO 8601")
+    ]
     frames: dict[str, pd.DataFrame] = {}
     for ch, cols in converted.items():
         t = times[ch]
