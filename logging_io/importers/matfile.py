@@ -87,7 +87,8 @@ def _load_v73(path: Path) -> dict[str, Any]:
             refs = {k: d for k, d in fields.items() if isinstance(d, h5py.Dataset) and d.dtype == h5py.ref_dtype
                     and d.attrs.get("MATLAB_class", b"") in (b"", "")}
             if refs and len(refs) == len(fields):
-                # struct array: each field is an array of references, one per element
+                # struct array: each field is an array of references (without MATLAB_class, which
+                # is what tells it from a cell array), one per element
                 n = next(iter(refs.values())).size
                 return [{k: decode(f[d[()].ravel(order="F")[j]], f) for k, d in refs.items()} for j in range(n)]
             return {k: decode(d, f) for k, d in fields.items()}
@@ -97,7 +98,8 @@ def _load_v73(path: Path) -> dict[str, Any]:
         if obj.dtype == h5py.ref_dtype:  # cell array
             return [decode(f[r], f) for r in np.asarray(data).ravel(order="F")]
         if cls == "char":
-            return "".join(chr(c) for c in np.asarray(data).ravel(order="F"))
+            # MATLAB may pad char arrays with NUL characters
+            return "".join(chr(c) for c in np.asarray(data).ravel(order="F")).replace("\x00", "")
         # HDF5 stores MATLAB's column-major arrays transposed
         return _simplify(np.asarray(data).T)
 
