@@ -25,10 +25,10 @@ import numpy as np
 from replay.errors import ReplayDataError
 from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state
 from replay.loop import simulate_linear
-from replay.sensor import SensorModel, ar_fit, estimate_quantization, noise_floor_std
+from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component, noise_floor_std
 from sysid.model import PlantModel
 
-__all__ = ["Disturbance", "extract_disturbance", "disturbance_from_log", "run_geometry"]
+__all__ = ["Disturbance", "extract_disturbance", "disturbance_from_log", "run_geometry", "quiet_segment"]
 
 #: unit mode numbers (docs/interfaces.md)
 MODE_BLOCKED = 4
@@ -183,6 +183,49 @@ def run_geometry(config: Mapping[str, Any]) -> dict[str, Any]:
         raise ReplayDataError(f"the run configuration lacks {exc}; expected the esu.config keys of docs/interfaces.md") from exc
 
 
+def quiet_segment(robot: Any, *, max_speed_m_s: float = 1e-3, min_s: float = 0.2, margin_s: float = 0.05,
+                  ring_s: float = 1.0) -> tuple[float, float] | None:
+    """A still interval ``(t0, t1)`` [s] of the robot's TCP (speed below ``max_speed_m_s``).
+
+    The interval at the start of the run (before any motion) is preferred; otherwise the longest
+    one, beginning ``ring_s`` after the motion stopped (the robot's modes ring down after a stop).
+    ``robot`` is the ``/robot/state`` frame (columns ``t``, ``tcp_pose_0..2``). ``None`` when no
+    interval of at least ``min_s`` remains.
+    """
+    try:
+        t = np.asarray(robot["t"], dtype=float)
+        p = np.c_[[np.asarray(robot[f"tcp_pose_{i}"], dtype=float) for i in range(3)]].T
+    except (KeyError, TypeError):
+        return None
+    if t.size < 3:
+        return None
+    v = np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
+    quiet = np.r_[False, v < max_speed_m_s, False]
+    edges = np.flatnonzero(np.diff(quiet.astype(int)))
+    best = None
+    for a, b in zip(edges[::2], edges[1::2]):
+        t0 = t[a] + (margin_s if a == 0 else ring_s)
+        t1 = t[b - 1] - margin_s
+        if t1 - t0 < min_s:
+            continue
+        if a == 0:
+            return float(t0), float(t1)
+        if best is None or t1 - t0 > best[1] - best[0]:
+            best = (float(t0), float(t1))
+    return best
+
+
+def _with_slow_noise(sensor: SensorModel, x: np.ndarray, t: np.ndarray, seg: tuple[float, float], fs_hz: float) -> SensorModel:
+    sel = (t >= seg[0]) & (t <= seg[1])
+    if sel.sum() < 200:
+        return sensor
+    std_c, f_c = fit_slow_component(x[sel], fs_hz)
+    if std_c <= 0:
+        return replace(sensor, source=f"{sensor.source}; no slow part in quiet segment {seg[0]:.2f}-{seg[1]:.2f} s")
+    return replace(sensor, coloured_std_m=std_c, coloured_corner_hz=f_c,
+                   source=f"{sensor.source}; slow part from quiet segment {seg[0]:.2f}-{seg[1]:.2f} s")
+
+
 def disturbance_from_log(
     log: Any,
     model: PlantModel,
@@ -196,6 +239,11 @@ def disturbance_from_log(
     A run whose stabilizer samples are all in mode ``blocked`` is a reference run; any other run
     is treated as free springs with the measured currents (``i_meas_*``, else ``i_des_*``) as the
     actuator input. A run that mixes blocked and free samples is refused.
+
+    Without a given ``sensor``, the noise is estimated from the run (see :func:`extract_disturbance`);
+    for a reference run, the slow noise part is fitted on the longest interval in which the robot
+    stands still (from ``/robot/state``). In a stabilized run the controller hides the slow part
+    from its own sensors, so it is not estimated there: pass the reference run's sensor model.
     """
     df = log.stabilizer
     geo = run_geometry(log.config)
@@ -219,5 +267,11 @@ def disturbance_from_log(
     if progress:
         progress(f"disturbance: {'reference (blocked)' if blocked else 'free-spring'} run {source}, "
                  f"{len(df)} samples, Kalman smoother")
-    return extract_disturbance(x, geo["fs_hz"], model, d_m=geo["d_m"], blocked=blocked, u=u, sensor=sensor,
+    dist = extract_disturbance(x, geo["fs_hz"], model, d_m=geo["d_m"], blocked=blocked, u=u, sensor=sensor,
                                source=source)
+    if sensor is None and blocked and "/robot/state" in getattr(log, "topics", {}):
+        seg = quiet_segment(log.robot)
+        if seg is not None:
+            t = np.asarray(df["t"], dtype=float)
+            dist = replace(dist, sensor=_with_slow_noise(dist.sensor, x, t, seg, geo["fs_hz"]))
+    return dist

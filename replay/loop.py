@@ -89,7 +89,7 @@ def run_closed_loop(
     w = _as_n2("w (open-loop tool motion)", w, None)
     n = w.shape[0]
     if noise is None:
-        noise = sensor.noise(n, rng) if rng is not None else np.zeros((n, 2))
+        noise = sensor.noise(n, rng, plant.fs_hz) if rng is not None else np.zeros((n, 2))
     noise = _as_n2("noise", noise, n)
     setpoint = np.zeros((n, 2)) if setpoint is None else _as_n2("setpoint", setpoint, n)
     y_true = np.empty((n, 2))

@@ -156,12 +156,12 @@ def run_pipeline(
     runs: list[RunResult] = []
     rng_seed = np.random.SeedSequence(seed)
     seeds = iter(rng_seed.spawn(3 * (len(groups["reference"]) + len(groups["stabilized"])) + 1))
-    paired = set()
+    paired: dict[str, Any] = {}
     for ref in groups["reference"]:
         dist = disturbance_from_log(ref.log, model, source=ref.name, progress=say)
         stab = stab_by_key.get(pair_key(ref))
         if stab is not None:
-            paired.add(stab.name)
+            paired[stab.name] = dist.sensor
             measured_cfg = _measured_controller(stab)
             say(f"replay: {ref.name} under the controller of {stab.name}")
             p = predict(dist, model, measured_cfg, spec=spec, rng=np.random.default_rng(next(seeds)))
@@ -171,7 +171,8 @@ def run_pipeline(
         p = predict(dist, model, tuned.config, spec=spec, rng=np.random.default_rng(next(seeds)))
         runs.append(RunResult(f"{ref.name} -> tuned controller", p, None))
     for stab in groups["stabilized"]:
-        dist = disturbance_from_log(stab.log, model, source=stab.name, progress=say)
+        # a stabilized run hides the slow sensor noise: reuse the paired reference run's sensor model
+        dist = disturbance_from_log(stab.log, model, source=stab.name, sensor=paired.get(stab.name), progress=say)
         cfg = _measured_controller(stab)
         say(f"replay: {stab.name} (Kalman-reconstructed disturbance) under its own controller")
         p = predict(dist, model, cfg, spec=spec, rng=np.random.default_rng(next(seeds)))

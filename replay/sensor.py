@@ -1,11 +1,17 @@
 """The eddy-current sensor model: coloured noise, quantization and delay.
 
-Each sensor reading is ``s[k] = x[k - n_d] + n[k]`` quantized to ``q``, where the noise is an
+Each sensor reading is ``s[k] = x[k - n_d] + n[k] + c[k]`` quantized to ``q``, where ``n`` is an
 autoregressive process (its spectrum)
 
     n[k] = a_1 n[k-1] + ... + a_p n[k-p] + e[k],     e ~ N(0, sigma_e^2)
 
-scaled so that ``std(n) = noise_std_m``. ``noise_ar = ()`` is white noise.
+scaled so that ``std(n) = noise_std_m`` (``noise_ar = ()`` is white noise), and ``c`` a slow
+first-order (drift-like) component with standard deviation ``coloured_std_m`` and corner
+``coloured_corner_hz``:
+
+    c[k+1] = b c[k] + sqrt(1 - b^2) coloured_std_m v[k],   b = exp(-2 pi f_c / fs)
+
+The slow part matters most: the stabilizer follows it, so it moves the true tool.
 """
 
 from __future__ import annotations
@@ -21,7 +27,8 @@ import scipy.signal
 
 from replay.errors import ReplayDataError, ReplayInputError
 
-__all__ = ["SENSOR_SCHEMA_VERSION", "SensorModel", "ar_fit", "estimate_quantization"]
+__all__ = ["SENSOR_SCHEMA_VERSION", "SensorModel", "ar_fit", "estimate_quantization", "noise_floor_std",
+           "fit_slow_component"]
 
 SENSOR_SCHEMA_VERSION = "1.0"
 
@@ -49,8 +56,16 @@ class SensorModel:
     quantization_m: float = 0.0
     delay_samples: int = 0
     source: str = "default"
+    coloured_std_m: float = 0.0
+    coloured_corner_hz: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.coloured_std_m) and self.coloured_std_m >= 0):
+            raise ReplayInputError(f"coloured_std_m must be a finite std >= 0 in m; found {self.coloured_std_m!r}")
+        if not (math.isfinite(self.coloured_corner_hz) and self.coloured_corner_hz >= 0):
+            raise ReplayInputError(f"coloured_corner_hz must be >= 0 Hz; found {self.coloured_corner_hz!r}")
+        if self.coloured_std_m > 0 and self.coloured_corner_hz <= 0:
+            raise ReplayInputError("a coloured noise part needs coloured_corner_hz > 0")
         if not (math.isfinite(self.noise_std_m) and self.noise_std_m >= 0):
             raise ReplayInputError(f"noise_std_m must be a finite std >= 0 in m; found {self.noise_std_m!r}")
         if not (math.isfinite(self.quantization_m) and self.quantization_m >= 0):
@@ -78,17 +93,24 @@ class SensorModel:
         gain2 = float(np.sum(np.asarray(h[0]).ravel() ** 2))
         return self.noise_std_m / math.sqrt(gain2)
 
-    def noise(self, n_samples: int, rng: np.random.Generator) -> np.ndarray:
+    def noise(self, n_samples: int, rng: np.random.Generator, fs_hz: float = 5000.0) -> np.ndarray:
         """Noise of both sensors, shape ``(n_samples, 2)`` [m] (independent, stationary start)."""
         if not isinstance(rng, np.random.Generator):
             raise ReplayInputError(f"rng must be a numpy.random.Generator; found {type(rng).__name__}")
         if not self.noise_ar:
-            return rng.standard_normal((n_samples, 2)) * self.noise_std_m
-        burn = 2000
-        e = rng.standard_normal((n_samples + burn, 2)) * self.innovation_std()
-        # AR(p) recursion n[k] = sum a_i n[k-i] + e[k] (low order, stable)
-        n = scipy.signal.lfilter([1.0], np.r_[1.0, -np.asarray(self.noise_ar)], e, axis=0)
-        return n[burn:]
+            out = rng.standard_normal((n_samples, 2)) * self.noise_std_m
+        else:
+            burn = 2000
+            e = rng.standard_normal((n_samples + burn, 2)) * self.innovation_std()
+            # AR(p) recursion n[k] = sum a_i n[k-i] + e[k] (low order, stable)
+            out = scipy.signal.lfilter([1.0], np.r_[1.0, -np.asarray(self.noise_ar)], e, axis=0)[burn:]
+        if self.coloured_std_m > 0:
+            b = math.exp(-2 * math.pi * self.coloured_corner_hz / fs_hz)
+            v = math.sqrt(1 - b * b) * self.coloured_std_m * rng.standard_normal((n_samples, 2))
+            c0 = rng.standard_normal(2) * self.coloured_std_m  # stationary start
+            c, _ = scipy.signal.lfilter([1.0], [1.0, -b], v, axis=0, zi=(b * c0)[None, :])
+            out = out + c
+        return out
 
     def psd(self, f_hz: np.ndarray, fs_hz: float) -> np.ndarray:
         """One-sided noise PSD of one sensor [m^2/Hz] at ``f_hz``."""
@@ -96,7 +118,16 @@ class SensorModel:
         den = np.ones_like(z)
         for i, a in enumerate(self.noise_ar, start=1):
             den = den - a * z**i
-        return 2.0 * self.innovation_std() ** 2 / fs_hz / np.abs(den) ** 2
+        out = 2.0 * self.innovation_std() ** 2 / fs_hz / np.abs(den) ** 2
+        if self.coloured_std_m > 0:
+            b = math.exp(-2 * math.pi * self.coloured_corner_hz / fs_hz)
+            out = out + 2.0 * (1 - b * b) * self.coloured_std_m**2 / fs_hz / np.abs(1 - b * z) ** 2
+        return out
+
+    @property
+    def total_std_m(self) -> float:
+        """Standard deviation of the whole noise (both parts) [m]."""
+        return math.hypot(self.noise_std_m, self.coloured_std_m)
 
     # -- JSON ---------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -114,7 +145,8 @@ class SensorModel:
             raise ReplayInputError(
                 f"sensor model schema_version {SENSOR_SCHEMA_VERSION} expected; found {version or 'none'}"
             )
-        keys = ("noise_std_m", "noise_ar", "quantization_m", "delay_samples", "source")
+        keys = ("noise_std_m", "noise_ar", "quantization_m", "delay_samples", "source", "coloured_std_m",
+                "coloured_corner_hz")
         return cls(**{k: d[k] for k in keys if k in d})
 
     @classmethod
@@ -181,3 +213,37 @@ def noise_floor_std(x: np.ndarray, fs_hz: float, band: tuple[float, float] = (0.
     nyq = fs_hz / 2.0
     sel = (f >= band[0] * nyq) & (f <= band[1] * nyq)
     return float(math.sqrt(np.median(p[sel]) * fs_hz / 2.0))
+
+
+def fit_slow_component(x: np.ndarray, fs_hz: float, max_lag_s: float = 0.1) -> tuple[float, float]:
+    """Slow first-order noise part from a quiet record (robot still): ``(std [m], corner [Hz])``.
+
+    For white plus first-order noise the autocovariance is ``r(0) = s_w^2 + s_c^2`` and
+    ``r(k) = s_c^2 b^k`` for ``k >= 1``; a straight-line fit of ``log r(k)`` over the lags where
+    ``r(k) > 0`` gives ``s_c^2`` (intercept) and ``b`` (slope), ``f_c = -ln(b) fs / (2 pi)``.
+    Returns ``(0, 0)`` when the record shows no slow part.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,) or (n, m)
+        Quiet readings (each column one sensor; the mean of each is removed) [m].
+    """
+    x = np.asarray(x, dtype=float)
+    x = x[:, None] if x.ndim == 1 else x
+    if x.shape[0] < 200:
+        raise ReplayDataError(f"a quiet record of at least 200 samples expected; found {x.shape[0]}")
+    x = x - x.mean(axis=0)
+    n = x.shape[0]
+    max_lag = max(4, min(int(max_lag_s * fs_hz), n // 4))
+    r = np.array([np.mean(np.sum(x[: n - k] * x[k:], axis=1)) / x.shape[1] for k in range(1, max_lag + 1)])
+    # use the lags before the autocovariance first drops below 10 % of r(1)
+    stop = np.argmax(r < 0.1 * r[0]) if np.any(r < 0.1 * r[0]) else r.size
+    if r[0] <= 0 or stop < 3:
+        return 0.0, 0.0
+    k = np.arange(1, stop + 1)
+    slope, intercept = np.polyfit(k, np.log(r[:stop]), 1)
+    b = math.exp(slope)
+    if not 0.0 < b < 1.0:
+        return 0.0, 0.0
+    var_c = min(math.exp(intercept), float(np.mean(x**2)))
+    return math.sqrt(var_c), -math.log(b) * fs_hz / (2 * math.pi)

@@ -9,7 +9,7 @@ from esu.cli.cmd_validate import add_common_arguments, finish
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_common_arguments(parser, default_report="demo_report")
+    add_common_arguments(parser, default_report="demo-report")
 
 
 def run(args: argparse.Namespace) -> int:
