@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from esu.errors import EsuError
 
-__all__ = ["ControllerError", "ConfigError", "TuningError", "AnalysisError"]
+__all__ = ["ControllerError", "ConfigError", "TuningError", "AnalysisError", "ControllerFileError"]
 
 
 class ControllerError(EsuError, ValueError):
@@ -21,3 +21,7 @@ class TuningError(ControllerError):
 
 class AnalysisError(ControllerError):
     """A loop cannot be analysed as asked (wrong model type, unknown DOF, bad frequency grid...)."""
+
+
+class ControllerFileError(EsuError, OSError):
+    """A controller or plant file could not be read or written."""

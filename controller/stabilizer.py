@@ -208,6 +208,18 @@ class Stabilizer:
         self.state, self.last = stabilizer_step(self.matrices, self.state, x_l, x_r, tau_d, phi_d)
         return self.last.i_des
 
+    def run(self, x_l, x_r, tau_d=None, phi_d=None, enable=None) -> np.ndarray:
+        """Step over whole arrays (shape (N,)) in compiled code; returns ``i_des (N, 2)`` [A].
+
+        Same result as calling :meth:`step` N times (``enable`` (N,) switches per sample);
+        the wrapper's state advances accordingly.
+        """
+        from controller.kernel import run_stabilizer
+
+        self.state, i_des, _, _ = run_stabilizer(self.matrices, self.state, x_l, x_r, tau_d, phi_d, enable)
+        self.last = None
+        return i_des
+
     # per-DOF discrete matrices (contract: "discrete matrices per DOF for compiled loops")
     def dof_matrices(self, dof: str):
         """Discrete controller of ``dof`` as :class:`sysid.StateSpaceArrays` (inputs ``[r, y]``)."""

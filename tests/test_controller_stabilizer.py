@@ -142,3 +142,15 @@ def test_combined_matrices_equal_linear_step():
         xs = ss.A @ xs + ss.B @ w[k]
         st.step(*w[k])
         np.testing.assert_allclose(st.last.force_n, f_ref, rtol=1e-10, atol=1e-12)
+
+
+def test_wrapper_run_continues_from_step_state():
+    cfg = ControllerConfig(tau=TAU, phi=PHI)
+    a, b = Stabilizer(cfg), Stabilizer(cfg)
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(300, 2)) * 1e-5
+    ref = np.array([a.step(*row) for row in x])
+    for row in x[:100]:
+        b.step(*row)
+    out = b.run(x[100:, 0], x[100:, 1])
+    np.testing.assert_allclose(out, ref[100:], rtol=0, atol=1e-12 * np.abs(ref).max())
