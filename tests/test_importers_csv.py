@@ -145,3 +145,28 @@ def test_mode_column_may_hold_mode_names(tmp_path):
 
     with pytest.raises(NonNumericDataError, match="'flying'"):
         import_file(path)
+
+
+def test_wrapping_16_bit_counter_is_unwrapped_and_noted(tmp_path):
+    raw = (np.arange(65530, 65530 + 12) % 65536).astype(float)  # wraps after 65535
+    raw = np.delete(raw, 8)  # one dropped sample after the wrap stays a gap of 2
+    t = np.arange(raw.size) / FS_HZ
+    path = write_text_table(tmp_path / "wrap.csv", {"t [s]": t, "x_l [m]": 0 * t, "x_r [m]": 0 * t, "counter": raw})
+    log = import_file(path, options=ImportOptions(mode="off"))
+    expected = np.delete(np.arange(65530, 65530 + 12), 8).astype(np.uint64)
+    np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), expected)
+    assert log.record.notes == ("counter 'counter' wrapped as a 16-bit counter; unwrapped",)
+    # a counter that jumps back by other amounts is left for the log checks to report
+    bad = write_text_table(tmp_path / "back.csv", {"t [s]": t[:3], "x_l [m]": 0 * t[:3], "x_r [m]": 0 * t[:3],
+                                                   "counter": np.array([5.0, 6.0, 2.0])})
+    np.testing.assert_array_equal(import_file(bad, options=ImportOptions(mode="off")).stabilizer["counter"], [5, 6, 2])
+
+
+def test_counter_reset_is_not_taken_for_a_wrap(tmp_path):
+    t = np.arange(6) / FS_HZ
+    reset = np.array([198.0, 199.0, 200.0, 0.0, 1.0, 2.0])  # 8-bit range, but a reset, not a wrap at 255
+    path = write_text_table(tmp_path / "reset.csv", {"t [s]": t, "x_l [m]": 0 * t, "x_r [m]": 0 * t, "counter": reset})
+    log = import_file(path, options=ImportOptions(mode="off"))
+    np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), reset.astype(np.uint64))
+    assert log.record.notes == ()
+    assert [f.count for f in log.checks().of_kind("counter")] == [1]  # the log checks report the jump

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from logging_io.importers.columns import Column, convert_column, integer_valued, signal_names
+from logging_io.importers.columns import Column, convert_column, integer_valued, signal_names, unwrap_counter
 from logging_io.importers.errors import MappingError, MissingChannelError
 from logging_io.importers.fields import CHANNELS, QUANTITY, REQUIRED, ROBOT, STABILIZER, TIME_FIELD, channel_of
 from logging_io.importers.fill import fill_stabilizer
@@ -152,7 +152,10 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
         data: dict[str, np.ndarray] = {f: c.values for f, c in cols.items()}
         if ch == STABILIZER:
             if "counter" in cols:
-                data["counter"] = integer_valued(cols["counter"], "counter", 0, 2.0**63).astype(np.uint64)
+                counter, bits = unwrap_counter(integer_valued(cols["counter"], "counter", 0, 2.0**63))
+                if bits is not None:
+                    notes.append(f"counter {cols['counter'].conversion.source!r} wrapped as a {bits}-bit counter; unwrapped")
+                data["counter"] = counter.astype(np.uint64)
             if "mode" in cols:
                 data["mode"] = integer_valued(cols["mode"], "mode", min(Mode), max(Mode)).astype(np.uint8)
             fill_stabilizer(data, t.size, options, filled)

@@ -15,7 +15,9 @@ from logging_io.importers.source import SourceSignal, SourceTable
 from logging_io.importers.units import SI_UNIT, si_factor
 from logging_io.modes import Mode
 
-__all__ = ["Column", "signal_names", "where", "numeric", "mode_names", "convert_column", "integer_valued"]
+__all__ = [
+    "Column", "signal_names", "where", "numeric", "mode_names", "convert_column", "integer_valued", "unwrap_counter",
+]
 
 
 @dataclass(frozen=True)
@@ -109,3 +111,28 @@ def integer_valued(col: Column, fld: str, low: int, high: float) -> np.ndarray:
             f"found {v[k]} at sample {k}. Map the right column or drop the mapping to fill it"
         )
     return v
+
+
+def unwrap_counter(counter: np.ndarray) -> tuple[np.ndarray, int | None]:
+    """Undo the wrap-around of an 8/16/32-bit sample counter.
+
+    A counter of ``b`` bits whose every backward step goes from the top tenth of its range to
+    the bottom tenth has wrapped: ``c_unwrapped = c + 2**b * (number of wraps so far)``. Any other
+    backward step (a reset, a glitch) is left alone, and the log checks report it.
+
+    Returns
+    -------
+    values, bits
+        The counter (unwrapped if it wrapped) and the bit width found, or ``None``.
+    """
+    steps = np.diff(counter)
+    back = steps < 0
+    if not back.any() or counter.max() >= 2.0**32:
+        return counter, None
+    bits = next(b for b in (8, 16, 32) if counter.max() < 2.0**b)
+    period = 2.0**bits
+    before, after = counter[:-1][back], counter[1:][back]
+    if not (np.all(before >= 0.9 * period) and np.all(after < 0.1 * period)):
+        return counter, None
+    wraps = np.concatenate(([0.0], np.cumsum(back)))
+    return counter + period * wraps, bits
