@@ -163,3 +163,26 @@ def test_p_only_delay_free_resonance_near_120_hz_lightly_damped():
     m = NOMINAL.mass
     assert poles.f_hz[0] == pytest.approx(math.sqrt((K_TAU + KP) / m) / (2 * math.pi), rel=0.01)
     assert 0 < poles.zeta[0] < 0.002
+
+
+@pytest.mark.parametrize("ratio, stable", [(0.03, False), (0.05, True), (0.95, True), (0.97, False)])
+def test_ppf_gain_window_of_pi_plus_ppf(ratio, stable):
+    """DESIGN.md: with a 5 Hz integral corner PI + PPF is stable for about 0.04 < g/((k+kp) w_c^2) < 0.96."""
+    spec = LoopSpec(NOMINAL, _params(ratio, 5.0), fs_hz=None, delay_samples=0)
+    assert closed_loop_poles(spec).stable is stable
+
+
+def test_zoh_and_delay_phase_costs_at_crossover():
+    """Phase margin lost to the ZOH ~ w_c T / 2 and to one sample of delay ~ w_c T, at the crossover."""
+    p = _params(0.7, 5.0)
+    free = margins(LoopSpec(NOMINAL, p, fs_hz=None, delay_samples=0))
+    delayed = margins(LoopSpec(NOMINAL, p, fs_hz=None, delay_samples=1))
+    sampled = margins(LoopSpec(NOMINAL, p, fs_hz=5000.0, delay_samples=1))
+    T = 1 / 5000.0
+    # one sample of delay: exactly w_gc T at the (unchanged) gain crossover
+    assert delayed.gain_crossover_hz == pytest.approx(free.gain_crossover_hz, rel=1e-9)
+    assert free.phase_margin_deg - delayed.phase_margin_deg == pytest.approx(
+        360 * free.gain_crossover_hz * T, rel=1e-6)
+    # ZOH: about half a sample more (Tustin PPF and the sampled plant shift the crossover slightly)
+    zoh = 180 * sampled.gain_crossover_hz * T
+    assert delayed.phase_margin_deg - sampled.phase_margin_deg == pytest.approx(zoh, abs=0.5)
