@@ -76,3 +76,32 @@ def test_trailing_delimiter_and_crlf_lines(tmp_path):
     rb = import_file(path).robot
     np.testing.assert_array_equal(rb["q_4"].to_numpy(), r["q_4"])
     np.testing.assert_array_equal(rb["tcp_pose_5"].to_numpy(), r["tcp_pose_5"])
+
+
+@pytest.mark.parametrize("suffix", [".gz", ".bz2", ".xz"])
+def test_compressed_recording(tmp_path, suffix):
+    import bz2
+    import gzip
+    import lzma
+
+    opener = {".gz": gzip.open, ".bz2": bz2.open, ".xz": lzma.open}[suffix]
+    r = robot_truth(n=12)
+    plain = write_text_table(tmp_path / "plain.csv", _rtde_columns(r), sep=" ")
+    packed = tmp_path / f"robot_data.csv{suffix}"
+    with opener(packed, "wb") as fh:
+        fh.write(plain.read_bytes())
+    assert detect_format(packed) == "rtde_csv"
+    pd.testing.assert_frame_equal(import_file(packed).robot, import_file(plain).robot)
+
+
+def test_truncated_gzip_is_a_clear_error(tmp_path):
+    import gzip
+
+    from logging_io.importers import SourceFileError
+
+    r = robot_truth(n=400)
+    plain = write_text_table(tmp_path / "plain.csv", _rtde_columns(r), sep=" ")
+    packed = tmp_path / "cut.csv.gz"
+    packed.write_bytes(gzip.compress(plain.read_bytes())[:-200])
+    with pytest.raises(SourceFileError, match="check the file is complete"):
+        import_file(packed)

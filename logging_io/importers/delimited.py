@@ -1,15 +1,31 @@
-"""Reading a delimited text table (CSV, space- or tab-separated) into named columns."""
+"""Reading a delimited text table (CSV, space- or tab-separated) into named columns.
+
+Tables compressed with gzip, bzip2 or xz (``.csv.gz``, ``.csv.bz2``, ``.csv.xz``) are read as they are.
+"""
 
 from __future__ import annotations
 
+import bz2
+import gzip
+import lzma
 from pathlib import Path
+from typing import IO, Callable
 
 import numpy as np
 import pandas as pd
 
 from logging_io.importers.errors import SourceFileError, UnknownFormatError
 
-__all__ = ["header_line", "read_table"]
+__all__ = ["COMPRESSED_SUFFIXES", "table_suffix", "header_line", "read_table"]
+
+#: Compression suffix -> text opener (the same ones pandas infers from the suffix).
+COMPRESSED_SUFFIXES: dict[str, Callable[..., IO[str]]] = {".gz": gzip.open, ".bz2": bz2.open, ".xz": lzma.open}
+
+
+def table_suffix(path: str | Path) -> str:
+    """The table's own suffix, below a compression suffix (``run.csv.gz`` -> ``.csv``)."""
+    p = Path(path)
+    return Path(p.stem).suffix.lower() if p.suffix.lower() in COMPRESSED_SUFFIXES else p.suffix.lower()
 
 
 def _open_check(path: str | Path) -> Path:
@@ -23,12 +39,13 @@ def header_line(path: str | Path) -> tuple[int, str]:
     """Index and text of the header: the first line that is not empty and not a ``#`` comment."""
     p = _open_check(path)
     try:
-        with p.open("r", encoding="utf-8-sig", errors="replace") as fh:
+        opener = COMPRESSED_SUFFIXES.get(p.suffix.lower(), open)
+        with opener(p, "rt", encoding="utf-8-sig", errors="replace") as fh:
             for index, line in enumerate(fh):
                 if line.strip() and not line.lstrip().startswith("#"):
                     return index, line.rstrip("\r\n")
-    except OSError as exc:
-        raise SourceFileError(f"cannot read {str(path)!r}: {exc}") from exc
+    except (OSError, EOFError, lzma.LZMAError) as exc:
+        raise SourceFileError(f"cannot read {str(path)!r}: {exc}; check the file is complete") from exc
     raise UnknownFormatError(f"{p.name!r} has no header line; expected a text table with column names in its first line")
 
 
@@ -63,6 +80,8 @@ def read_table(path: str | Path, decimal: str = ".") -> tuple[list[str], dict[st
             p, sep=sep, skiprows=skip, header=0, decimal=decimal, skipinitialspace=True,
             comment=None, dtype=None, engine="c", encoding="utf-8-sig", on_bad_lines="error",
         )
+    except (OSError, EOFError, lzma.LZMAError) as exc:
+        raise SourceFileError(f"cannot read {p.name!r}: {exc}; check the file is complete") from exc
     except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
         raise UnknownFormatError(
             f"{p.name!r} is not a consistent delimited table (delimiter {sep!r}): {exc}. Every row needs "

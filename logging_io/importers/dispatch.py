@@ -7,6 +7,7 @@ from typing import Any, Callable, Mapping
 
 from logging_io.importers.assemble import assemble
 from logging_io.importers.csv_generic import read_csv
+from logging_io.importers.delimited import table_suffix
 from logging_io.importers.dspace_mat import read_dspace_mat
 from logging_io.importers.errors import SourceFileError, UnknownFormatError
 from logging_io.importers.mapping import ColumnMapping
@@ -52,7 +53,7 @@ def detect_format(path: str | Path) -> str:
         return "mdf4"
     if head.startswith(b"MATLAB") or p.suffix.lower() == ".mat":
         return "dspace_mat"
-    if p.suffix.lower() in _TEXT_SUFFIXES:
+    if table_suffix(p) in _TEXT_SUFFIXES:
         return "rtde_csv" if looks_like_rtde(p) else "csv"
     raise UnknownFormatError(
         f"cannot tell the format of {p.name!r} (suffix {p.suffix!r}, header {head[:16]!r}); expected a "
