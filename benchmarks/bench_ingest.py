@@ -7,9 +7,11 @@ A 10-minute 5 kHz stabilizer log (3 M samples) is written with LogWriter, then r
 * by ``mcap.reader.make_reader(...).iter_messages()`` with a per-message ``struct`` decode
   into column lists (the usual way to read an MCAP file in Python),
 
-and both are checked to return identical values. Prints rows/s, MB/s (file bytes), peak traced
-memory of read_log against the size of the decoded arrays, and the ratios against the targets
-(>= 5 M rows/s, >= 30x, peak <= 2x decoded). Usage: ``python benchmarks/bench_ingest.py
+and both are checked to return identical values (and read_log the values written). Two logs:
+a realistic stabilizing run (quantized signals, zero setpoints) and an incompressible one
+(random float64 everywhere). Prints rows/s, MB/s (file bytes), peak traced memory of read_log
+against the size of the decoded arrays, and the ratios against the targets (>= 5 M rows/s,
+>= 30x, peak <= 2x decoded). Usage: ``python benchmarks/bench_ingest.py
 [--minutes 10] [--repeat 3]``.
 """
 
@@ -27,18 +29,47 @@ from pathlib import Path
 import numpy as np
 
 
-def _write(path: Path, minutes: float) -> tuple[float, int]:
-    from logging_io import TOPIC_STABILIZER, LogWriter
+def _frames(minutes: float, kind: str) -> dict[str, np.ndarray]:
+    """Stabilizer samples of a stabilizing run.
+
+    ``realistic``: sensors and currents quantized like a 16-bit ADC/DAC (sensor LSB 10 mm / 2**16
+    = 0.15 um, current LSB 20 A / 2**16 = 0.3 mA), a 22 Hz platform vibration of a few um plus
+    1 um noise, setpoints and excitation zero (as in a stabilizing run). ``random``: every float
+    field random float64 (incompressible; the worst case for decompression).
+    """
+    from logging_io import TOPIC_STABILIZER
     from logging_io.synthetic import synthetic_frames
 
-    frames = synthetic_frames(minutes * 60.0, np.random.default_rng(0), truth=False)[TOPIC_STABILIZER]
+    rng = np.random.default_rng(0)
+    frames = synthetic_frames(minutes * 60.0, rng, truth=False)[TOPIC_STABILIZER]
+    if kind == "random":
+        return frames
+    n = len(frames["log_time_ns"])
+    t = np.arange(n) / 5000.0
+    q = lambda x, lsb: np.round(x / lsb) * lsb  # noqa: E731 - quantizer
+    lsb_x, lsb_i = 10e-3 / 2**16, 20.0 / 2**16
+    vib = 3e-6 * np.sin(2 * np.pi * 22.0 * t)
+    frames["x_l"] = q(vib + rng.normal(0, 1e-6, n), lsb_x)
+    frames["x_r"] = q(vib * 0.8 + rng.normal(0, 1e-6, n), lsb_x)
+    for side in ("l", "r"):
+        i_des = q(0.2 * np.sin(2 * np.pi * 14.0 * t) + rng.normal(0, 0.01, n), lsb_i)
+        frames[f"i_des_{side}"] = i_des
+        frames[f"i_meas_{side}"] = q(i_des + rng.normal(0, 0.003, n), lsb_i)
+    for c in ("tau_d", "phi_d", "exc_l", "exc_r"):
+        frames[c] = np.zeros(n)
+    return frames
+
+
+def _write(path: Path, frames: dict[str, np.ndarray]) -> float:
+    from logging_io import LogWriter
+
     n = len(frames["log_time_ns"])
     block = 5000  # 1 s blocks, as a recorder hands them over
     t = time.perf_counter()
     with LogWriter(path, {"fs_hz": 5000.0, "source": "simulator", "start_time_ns": 0}) as w:
         for k in range(0, n, block):
             w.write_stabilizer({c: v[k:k + block] for c, v in frames.items()})
-    return time.perf_counter() - t, n
+    return time.perf_counter() - t
 
 
 def _read_toolkit(path: Path):
@@ -77,36 +108,49 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0, help="log length [min] (default 10)")
     ap.add_argument("--repeat", type=int, default=3, help="repetitions of the toolkit read (best is kept)")
+    ap.add_argument("--skip-peer", action="store_true", help="do not run the (slow) per-message peer")
     args = ap.parse_args(argv)
     warnings.simplefilter("error")  # a clean file must not warn
+    results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "ingest.mcap"
-        t_write, n = _write(path, args.minutes)
-        size = path.stat().st_size
-        print(f"log: {args.minutes:g} min at 5 kHz = {n} stabilizer samples, {size / 1e6:.1f} MB on disk; "
-              f"LogWriter wrote it in {t_write:.2f} s ({n / t_write / 1e6:.2f} M rows/s)")
+        for kind in ("realistic", "random"):
+            path = Path(tmp) / f"ingest_{kind}.mcap"
+            frames = _frames(args.minutes, kind)
+            n = len(frames["log_time_ns"])
+            t_write = _write(path, frames)
+            size = path.stat().st_size
+            print(f"{kind} log: {args.minutes:g} min at 5 kHz = {n} stabilizer samples, {size / 1e6:.1f} MB on disk "
+                  f"({size / (n * 132):.0%} of the raw records); LogWriter: {t_write:.2f} s ({n / t_write / 1e6:.2f} M rows/s)")
+            t_ours, df = _best(lambda: _read_toolkit(path), args.repeat)
+            decoded = int(sum(df[c].to_numpy().nbytes for c in df.columns))
+            for c, v in frames.items():
+                assert np.array_equal(df[c].to_numpy(), v), c  # the values written, bit for bit
+            del df
+            tracemalloc.start()
+            df = _read_toolkit(path)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            results[kind] = (t_ours, n, size, peak, decoded)
+            print(f"  read_log (vectorised)        : {t_ours:7.3f} s  {n / t_ours / 1e6:7.2f} M rows/s  "
+                  f"{size / t_ours / 1e6:8.1f} MB/s   peak {peak / 1e6:.1f} MB = {peak / decoded:.2f} x decoded "
+                  f"({decoded / 1e6:.1f} MB)")
+            if kind == "realistic" and not args.skip_peer:
+                t_peer, peer = _best(lambda: _read_mcap_per_message(path), 1)
+                assert len(peer["log_time_ns"]) == n
+                for c in ("log_time_ns", "counter", "x_l", "x_r", "i_meas_l", "exc_r", "mode"):
+                    assert np.array_equal(df[c].to_numpy(), peer[c].astype(df[c].dtype)), c
+                results["peer"] = t_peer
+                print(f"  mcap iter_messages + struct  : {t_peer:7.3f} s  {n / t_peer / 1e6:7.2f} M rows/s  "
+                      f"{size / t_peer / 1e6:8.1f} MB/s")
+            del df, frames
 
-        t_ours, df = _best(lambda: _read_toolkit(path), args.repeat)
-        decoded = int(sum(df[c].to_numpy().nbytes for c in df.columns))
-        del df
-        tracemalloc.start()
-        df = _read_toolkit(path)
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-        t_peer, peer = _best(lambda: _read_mcap_per_message(path), 1)
-
-        # same values from both paths
-        assert len(df) == n == len(peer["log_time_ns"])
-        for c in ("log_time_ns", "counter", "x_l", "x_r", "i_meas_l", "exc_r", "mode"):
-            assert np.array_equal(df[c].to_numpy(), peer[c].astype(df[c].dtype)), c
-
-    rows_ours, rows_peer = n / t_ours, n / t_peer
-    print(f"read_log (vectorised)           : {t_ours:7.3f} s  {rows_ours / 1e6:7.2f} M rows/s  {size / t_ours / 1e6:8.1f} MB/s")
-    print(f"mcap iter_messages + struct     : {t_peer:7.3f} s  {rows_peer / 1e6:7.2f} M rows/s  {size / t_peer / 1e6:8.1f} MB/s")
-    print(f"speed-up read_log / per-message : {t_peer / t_ours:7.1f} x   (target >= 30 x)")
-    print(f"rows/s of read_log              : {rows_ours / 1e6:7.2f} M   (target >= 5 M)")
-    print(f"peak traced memory of read_log  : {peak / 1e6:7.1f} MB = {peak / decoded:.2f} x the decoded arrays "
-          f"({decoded / 1e6:.1f} MB)   (target <= 2 x)")
+    t_ours, n, _size, peak, decoded = results["realistic"]
+    print("summary (realistic log):")
+    if "peer" in results:
+        print(f"  speed-up read_log / per-message : {results['peer'] / t_ours:7.1f} x   (target >= 30 x)")
+    print(f"  rows/s of read_log              : {n / t_ours / 1e6:7.2f} M   (target >= 5 M; random data: "
+          f"{results['random'][1] / results['random'][0] / 1e6:.2f} M)")
+    print(f"  peak memory / decoded arrays    : {peak / decoded:7.2f}     (target <= 2)")
     return 0
 
 

@@ -204,8 +204,8 @@ def _check_stabilizer(df: pd.DataFrame, out: list[Finding]) -> None:
     topic = TOPIC_STABILIZER
     t = df["t"].to_numpy()
     if "counter" in df and len(df) > 1:
-        c = df["counter"].to_numpy().astype(np.int64)
-        d = np.diff(c)
+        # uint64 differences modulo 2**64 read as int64 are the signed steps (no int64 copy)
+        d = np.diff(df["counter"].to_numpy()).view(np.int64)
         gaps = d > 1
         if gaps.any():
             dropped = int((d[gaps] - 1).sum())

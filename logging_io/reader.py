@@ -56,6 +56,11 @@ __all__ = ["read_log"]
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
 
 
+def _sorted(offsets: np.ndarray) -> np.ndarray:
+    """Offsets in file order (message indexes are usually in it already)."""
+    return offsets if offsets.shape[0] < 2 or bool(np.all(offsets[1:] > offsets[:-1])) else np.sort(offsets)
+
+
 def _fmt_time(ns: int | None, t0: int) -> str:
     return "?" if ns is None else f"{(ns - t0) * 1e-9:.3f} s"
 
@@ -169,7 +174,7 @@ class _Decoder:
         self.raw_cols[cid].add(log_time, publish_time, sequence, data)
 
     def _add_schema(self, cid: int, schema: MessageSchema, buf: np.ndarray, offsets: np.ndarray) -> None:
-        recs = gather_records(buf, np.sort(offsets), schema, cid)
+        recs = gather_records(buf, _sorted(offsets), schema, cid)
         t = recs["log_time"]
         if recs.shape[0] and (t[0] < self.lo or t[-1] >= self.hi or not (t.min() >= self.lo and t.max() < self.hi)):
             recs = recs[(t >= self.lo) & (t < self.hi)]
@@ -187,7 +192,7 @@ class _Decoder:
             if all(isinstance(k, MessageSchema) for _, k, _ in work):
                 # validate everything first so a damaged chunk adds nothing
                 try:
-                    pulled = [(cid, k, gather_records(buf, np.sort(e["offset"]), k, cid)) for cid, k, e in work]
+                    pulled = [(cid, k, gather_records(buf, _sorted(e["offset"]), k, cid)) for cid, k, e in work]
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
                     self._walk(buf)
                     return
