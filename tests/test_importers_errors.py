@@ -126,3 +126,14 @@ def test_missing_optional_extra_says_which_pip_install(tmp_path, monkeypatch, pa
     monkeypatch.setattr(builtins, "__import__", fake_import)
     _raises(MissingExtraError, ImportError, f"pip install esu-toolkit[{extra}]", package,
             call=lambda: getattr(imp, reader)(path))
+
+
+@pytest.mark.parametrize("kwargs, fragment", [
+    ({"mode": "hovering"}, "mode must be one of"),
+    ({"d_m": 0.0}, "d_m must be a finite positive"),
+    ({"force_constant_n_per_a": (10.0,)}, "two finite positive values"),
+    ({"start_time_ns": -1}, "start_time_ns must be an integer >= 0"),
+    ({"fs_hz": float("nan")}, "fs_hz must be a finite positive"),
+])
+def test_options_validate_themselves(kwargs, fragment):
+    _raises(MappingError, ValueError, fragment, call=lambda: ImportOptions(**kwargs))

@@ -60,7 +60,9 @@ class ImportOptions:
         kf = self.force_constant_n_per_a
         if len(kf) != 2 or not all(isinstance(k, (int, float)) and math.isfinite(k) and k > 0 for k in kf):
             raise MappingError(f"force_constant_n_per_a must be two finite positive values [N/A]; found {kf!r}")
-        if self.start_time_ns is not None and not isinstance(self.start_time_ns, int):
-            raise MappingError(f"start_time_ns must be an integer [ns]; found {self.start_time_ns!r}")
+        if self.start_time_ns is not None and (
+            not isinstance(self.start_time_ns, int) or isinstance(self.start_time_ns, bool) or self.start_time_ns < 0
+        ):
+            raise MappingError(f"start_time_ns must be an integer >= 0 [ns since 1970, UTC]; found {self.start_time_ns!r}")
         if self.fs_hz is not None and not (math.isfinite(self.fs_hz) and self.fs_hz > 0):
             raise MappingError(f"fs_hz must be a finite positive rate [Hz]; found {self.fs_hz!r}")
