@@ -20,7 +20,7 @@ from sysid.model import (
     StateSpaceArrays,
     two_mass_dof,
 )
-from sysid.plant_id import PlantIdentifier, dof_signals
+from sysid.plant_id import PlantIdentifier, dof_signals, identify_log, summary
 from sysid.rational import RationalFit, sk_fit
 from sysid.stabilization import StabilizationDiagram, stabilization_diagram
 from sysid.validation import Validation, simulate_dof, validate
@@ -52,6 +52,7 @@ __all__ = [
     "frf_two_stage",
     "frf_welch",
     "frf_welch_matrix",
+    "identify_log",
     "log_chirp",
     "ml_fit",
     "multisine",
@@ -61,6 +62,7 @@ __all__ = [
     "simulate_dof",
     "sk_fit",
     "stabilization_diagram",
+    "summary",
     "two_mass_dof",
     "validate",
 ]

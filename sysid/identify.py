@@ -211,7 +211,8 @@ class DofIdentifier:
                 f"the excitation does not cover the band: requested {lo:g}-{hi:g} Hz, excited "
                 f"{covered_lo:g}-{covered_hi:g} Hz. Excite the whole band or narrow band_hz."
             )
-        if covered_lo > lo * 1.1 or covered_hi < hi / 1.1:
+        df = float(np.median(np.diff(b.f_hz))) if b.f_hz.size > 1 else 0.0
+        if covered_lo > max(lo * 1.1, lo + 2 * df) or covered_hi < min(hi / 1.1, hi - 2 * df):
             self._warn(f"the excitation covers only {covered_lo:.3g}-{covered_hi:.3g} Hz of the requested "
                        f"{lo:g}-{hi:g} Hz band; fitting the covered part")
         need = 4 * self.max_pairs + 4 if self.n_pairs is None else 4 * self.n_pairs + 4
@@ -328,13 +329,17 @@ class DofIdentifier:
         # nested starts: grow a pair where the whitened residual is largest, or drop a cancelling pair,
         # and keep whichever fit of each order explains the data better (guards against local minima)
         for k in candidates:
-            if k - 1 in fits:
+            # grow only when the direct start is missing or did not explain clearly more than one pair less
+            suspicious = k not in fits or (k - 1 in fits and (fits[k].chi2 > 0.9 * fits[k - 1].chi2
+                                                               or fits[k].reduced_chi2 > 1.5))
+            if k - 1 in fits and suspicious:
                 for init in _grown(fits[k - 1].model, frf):
                     fit = ml_fit(frf, init, fit_delay=self.fit_delay)
                     if k not in fits or fit.chi2 < fits[k].chi2 * (1 - 1e-9):
                         fits[k] = fit
         for k in sorted(candidates, reverse=True):
-            if k in fits and k - 1 in candidates and fits[k].model.robot_pairs:
+            if (k in fits and k - 1 in candidates and fits[k].model.robot_pairs
+                    and (k - 1 not in fits or fits[k - 1].reduced_chi2 > 1.5 or _insignificant_pair(fits[k].model))):
                 for init in _shrunk(fits[k].model):
                     fit = ml_fit(frf, init, fit_delay=self.fit_delay)
                     if k - 1 not in fits or fit.chi2 < fits[k - 1].chi2 * (1 - 1e-9):

@@ -28,7 +28,7 @@ from sysid.errors import SysidError
 from sysid.frf import Frf
 from sysid.model import DofModel, PlatformMode, RobotPair
 
-__all__ = ["MlFit", "ml_fit", "model_response", "pack", "label_pairs"]
+__all__ = ["MlFit", "ml_fit", "model_response", "model_response_jac", "pack", "label_pairs"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -86,18 +86,44 @@ def pack(model: DofModel, dt: float) -> np.ndarray:
 
 def model_response(theta: np.ndarray, f_hz: np.ndarray, dt: float) -> np.ndarray:
     """``P(j 2 pi f; theta)`` for the parameter vector of :func:`pack`."""
+    return model_response_jac(theta, f_hz, dt, jac=False)[0]
+
+
+def model_response_jac(theta: np.ndarray, f_hz: np.ndarray, dt: float, *, jac: bool = True
+                       ) -> tuple[np.ndarray, np.ndarray | None]:
+    """``P(j w; theta)`` and its Jacobian ``dP/dtheta`` (shape ``(n_f, p)``), analytic.
+
+    With ``D = s^2 + 2 z w s + w^2`` a pole section ``w^2/D`` has
+    ``d ln/d ln w = 2 - (2 z w s + 2 w^2)/D`` and ``d ln/d ln z = -2 z w s / D``; a zero section
+    ``N / v^2`` the same with opposite sign; ``d ln/d ln K = 1``; ``dP/dT_d = -s T P``.
+    """
     s = 1j * TWO_PI * f_hz
     theta = np.concatenate([np.clip(theta[:-1], -40.0, 40.0), theta[-1:]])  # trial steps may wander far
-    K, wp, zp = math.exp(theta[0]), TWO_PI * math.exp(theta[1]), math.exp(theta[2])
-    H = K * wp**2 / (s**2 + 2.0 * zp * wp * s + wp**2)
     n_pairs = (theta.size - 4) // 4
+    dlog = np.empty((f_hz.size, theta.size), dtype=complex) if jac else None
+
+    def pole(lf: float, lz: float, sign: float, col: int) -> np.ndarray:
+        w, z = TWO_PI * math.exp(lf), math.exp(lz)
+        a = 2.0 * z * w * s
+        D = s**2 + a + w**2
+        if dlog is not None:
+            dlog[:, col] = sign * (2.0 - (a + 2.0 * w**2) / D)
+            dlog[:, col + 1] = -sign * a / D
+        return D / w**2
+
+    den = pole(theta[1], theta[2], 1.0, 1)
+    num = np.ones_like(s)
     for k in range(n_pairs):
-        lf_p, lz_p, lf_z, lz_z = theta[3 + 4 * k : 7 + 4 * k]
-        w, v = TWO_PI * math.exp(lf_p), TWO_PI * math.exp(lf_z)
-        zpk, zzk = math.exp(lz_p), math.exp(lz_z)
-        H = H * (w**2 / v**2) * (s**2 + 2.0 * zzk * v * s + v**2) / (s**2 + 2.0 * zpk * w * s + w**2)
+        c = 3 + 4 * k
+        den = den * pole(theta[c], theta[c + 1], 1.0, c)
+        num = num * pole(theta[c + 2], theta[c + 3], -1.0, c + 2)
     # sampled data with a zero-order-hold input: ZOH(P)(e^{jwT}) ~ P(jw) e^{-jwT/2} (half-sample lag)
-    return H * np.exp(-s * (theta[-1] + 0.5) * dt)
+    H = math.exp(theta[0]) * num / den * np.exp(-s * (theta[-1] + 0.5) * dt)
+    if dlog is None:
+        return H, None
+    dlog[:, 0] = 1.0
+    dlog[:, -1] = -s * dt
+    return H, dlog * H[:, None]
 
 
 def label_pairs(poles: list[tuple[float, float]], zeros: list[tuple[float, float]]) -> int:
@@ -183,6 +209,10 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
         e = (model_response(full(x), f, dt) - H) * inv_sd
         return np.concatenate([e.real, e.imag])
 
+    def jac(x: np.ndarray) -> np.ndarray:
+        J = model_response_jac(full(x), f, dt)[1][:, free] * inv_sd[:, None]
+        return np.vstack([J.real, J.imag])
+
     # bounds: frequencies within a decade of the band, damping in [1e-5, 2], gain within e^+-40
     lo = np.full(th0.size, -40.0)
     hi = np.full(th0.size, 40.0)
@@ -194,7 +224,7 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     # the delay may go slightly below 0 so an undelayed plant is not estimated on the bound
     lo[-1], hi[-1] = -0.5, max_delay_samples
     x0 = np.clip(th0[free], lo[free] + 1e-9, hi[free] - 1e-9)
-    sol = scipy.optimize.least_squares(resid, x0, bounds=(lo[free], hi[free]), method="trf", x_scale="jac",
+    sol = scipy.optimize.least_squares(resid, x0, jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale="jac",
                                        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
     theta = full(sol.x)
     chi2 = float(2.0 * sol.cost)

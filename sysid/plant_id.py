@@ -12,7 +12,7 @@ from sysid.errors import SysidError
 from sysid.identify import DofIdentifier
 from sysid.model import PlantModel, Provenance
 
-__all__ = ["PlantIdentifier", "dof_signals", "excitation_for", "DOFS"]
+__all__ = ["PlantIdentifier", "dof_signals", "excitation_for", "ident_rows", "identify_log", "summary", "DOFS"]
 
 DOFS = ("tau", "phi")
 
@@ -154,3 +154,85 @@ class PlantIdentifier:
         )
         self.model_ = PlantModel(models["tau"], models["phi"], prov)
         return self
+
+
+def ident_rows(frame) -> slice:
+    """The longest contiguous run of identification samples (mode 2 or 3); everything if no ``mode`` column."""
+    if "mode" not in frame:
+        return slice(0, len(frame))
+    m = np.isin(np.asarray(frame["mode"]), (MODE_IDENT_OPEN, MODE_IDENT_CLOSED))
+    if not m.any():
+        raise SysidError(
+            "the log has no identification samples (mode ident_open = 2 or ident_closed = 3); found modes "
+            f"{sorted(set(int(x) for x in np.unique(np.asarray(frame['mode']))))}. Record an identification run."
+        )
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], m.astype(np.int8), [0]])))
+    starts, ends = edges[::2], edges[1::2]
+    i = int(np.argmax(ends - starts))
+    return slice(int(starts[i]), int(ends[i]))
+
+
+def identify_log(log, *, name: str | None = None, **params: Any) -> PlantIdentifier:
+    """Identify both DOF from a ``logging_io.Log`` (its ``stabilizer`` frame and ``config``).
+
+    Uses ``config["fs_hz"]``, ``d_m``, ``actuator_arm_m``, ``force_constant_n_per_a`` and
+    ``excitation``; only the longest run of identification samples is used. For
+    ``estimator="indirect"`` the known controller comes from ``config["controller"]``.
+    """
+    cfg = dict(log.config or {})
+    try:
+        fs = float(cfg["fs_hz"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise SysidError(f"the log's esu.config lacks a numeric fs_hz (found {cfg.get('fs_hz')!r}); "
+                         "identification needs the sample rate") from exc
+    frame = log.stabilizer
+    rows = ident_rows(frame)
+    part = frame.iloc[rows] if hasattr(frame, "iloc") else {k: np.asarray(v)[rows] for k, v in frame.items()}
+    ctrl = None
+    if params.get("estimator") == "indirect":
+        if not cfg.get("controller"):
+            raise SysidError("estimator 'indirect' needs the controller that ran (esu.config 'controller'); none found")
+        from sysid.controller_frf import controller_frf
+
+        ctrl = {dof: controller_frf(cfg["controller"], dof) for dof in DOFS}
+    pid = PlantIdentifier(**params)
+    return pid.fit(part, fs_hz=fs, d_m=float(cfg.get("d_m", 0.06)), actuator_arm_m=float(cfg.get("actuator_arm_m", 0.03)),
+                   force_constant_n_per_a=cfg.get("force_constant_n_per_a", 10.0), excitation=cfg.get("excitation"),
+                   controller_frf=ctrl, sources=(name or str(getattr(log, "path", "log")),))
+
+
+def summary(pid: PlantIdentifier) -> dict[str, Any]:
+    """The ``esu identify --json`` view: per DOF platform, robot pairs (with std), order, validation, warnings."""
+    out: dict[str, Any] = {}
+    for dof in DOFS:
+        idf = pid.dof_[dof]
+        m = idf.model_
+        v = idf.validation_
+        out[dof] = {
+            "platform": {"f_hz": m.platform.f_hz, "zeta": m.platform.zeta, "f_hz_std": m.platform.f_hz_std,
+                         "zeta_std": m.platform.zeta_std, "gain": m.platform.gain, "gain_std": m.platform.gain_std},
+            "robot_pairs": [
+                {"pole_f_hz": r.pole_f_hz, "pole_zeta": r.pole_zeta, "zero_f_hz": r.zero_f_hz,
+                 "zero_zeta": r.zero_zeta, "pole_f_hz_std": r.pole_f_hz_std, "zero_f_hz_std": r.zero_f_hz_std,
+                 "pole_zeta_std": r.pole_zeta_std, "zero_zeta_std": r.zero_zeta_std}
+                for r in m.robot_pairs
+            ],
+            "delay_s": m.delay_s,
+            "delay_s_std": m.delay_s_std,
+            "order": idf.order_,
+            "order_reason": idf.order_reason_,
+            "estimator": idf.estimator_,
+            "band_hz": list(idf.band_hz_),
+            "n_lines": int(idf.frf_.f_hz.size),
+            "n_averages": int(idf.frf_.n_avg),
+            "reduced_chi2": idf.fits_[idf.order_].reduced_chi2,
+            "validation": None if v is None else {
+                "nrmse_percent": v.nrmse_percent, "fit_percent": v.fit_percent, "n_samples": v.n_samples,
+                "residual_autocorr_outside_99": v.frac_auto_outside,
+                "input_crosscorr_outside_99": v.frac_cross_outside,
+            },
+            "subspace_check": idf.subspace_diff_ or None,
+            "warnings": list(idf.warnings_),
+        }
+    out["closed_loop"] = pid.closed_loop_
+    return out

@@ -54,7 +54,7 @@ class StabilizationDiagram:
         return np.asarray(out)
 
 
-def best_delay_sk(frf: Frf, n_num: int, n_den: int, delays_samples=(0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0)
+def best_delay_sk(frf: Frf, n_num: int, n_den: int, delays_samples=(0.0, 1.0, 2.0, 4.0)
                   ) -> tuple[RationalFit, float]:
     """SK fit of ``H e^{+j w (T + dt/2)}`` (delay plus the ZOH half sample) for a grid of delays ``T``.
 

@@ -117,15 +117,15 @@ def moesp(u: np.ndarray, y: np.ndarray, order: int, *, block_rows: int = 30) -> 
 
 
 def subspace_modes(u: np.ndarray, y: np.ndarray, fs_hz: float, order: int, *, band_hz: tuple[float, float],
-                   target_fs_hz: float | None = None, block_rows: int = 30) -> SubspaceResult:
-    """Decimate to about ``target_fs_hz`` (default ``8 * band_hz[1]``), run :func:`moesp`, return modes.
+                   target_fs_hz: float | None = None, block_rows: int = 20) -> SubspaceResult:
+    """Decimate to about ``target_fs_hz`` (default ``4 * band_hz[1]``), run :func:`moesp`, return modes.
 
     Poles and transmission zeros are mapped to continuous time (``s = fs ln z``); only complex
     ones within a factor 1.5 of the band are kept.
     """
     u = np.asarray(u, dtype=float)
     y = np.asarray(y, dtype=float)
-    target = target_fs_hz or 8.0 * band_hz[1]
+    target = target_fs_hz or 4.0 * band_hz[1]
     q = max(1, int(fs_hz // target))
     ud, yd = u - u.mean(), y - y.mean()
     fs_d = fs_hz

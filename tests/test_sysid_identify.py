@@ -154,3 +154,17 @@ def test_refusals_name_the_problem():
         idf = DofIdentifier(band_hz=(3.0, 60.0)).fit(e3.signal, y3, FS, excitation=e3.description)
     assert any(issubclass(x.category, SysidWarning) and "covers only" in str(x.message) for x in w)
     assert idf.band_hz_[1] <= 45.0
+
+
+def test_analytic_jacobian_matches_central_differences():
+    from sysid.ml import model_response, model_response_jac, pack
+
+    th = pack(TRUTH.tau, 1 / FS)
+    th[-1] = 1.3
+    f = np.linspace(3.0, 80.0, 40)
+    _, J = model_response_jac(th, f, 1 / FS)
+    for i in range(th.size):
+        d = np.zeros_like(th)
+        d[i] = 1e-7
+        Jn = (model_response(th + d, f, 1 / FS) - model_response(th - d, f, 1 / FS)) / 2e-7
+        np.testing.assert_allclose(J[:, i], Jn, rtol=1e-5, atol=1e-9 * np.max(np.abs(J)))

@@ -37,7 +37,7 @@ def test_decimated_subspace_finds_the_platform_and_robot_pair():
     exc = multisine(FS, 2.0, 20, 3.0, 80.0, phase="random", rng=rng, amplitude=0.5)
     y = simulate_open_loop(TRUTH, exc.signal, FS, rng, white_std=1e-6)
     res = subspace_modes(exc.signal, y, FS, 4, band_hz=(4.0, 60.0))
-    assert res.stable and res.fs_hz == 500.0
+    assert res.stable and res.fs_hz == 250.0
     q = TRUTH.robot_pairs[0]
     f = res.poles[:, 0]
     assert np.min(np.abs(f - TRUTH.platform.f_hz)) / TRUTH.platform.f_hz < 1e-3

@@ -1,0 +1,124 @@
+"""``esu identify LOG [LOG ...] -o model.json [--report DIR] [--json]``: identify both DOF of the plant."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("logs", nargs="+", metavar="LOG", help="identification log(s) (MCAP)")
+    parser.add_argument("-o", "--output", metavar="MODEL.json", help="write the identified PlantModel here "
+                        "(from the first log; the others are reported per log)")
+    parser.add_argument("--report", metavar="DIR", help="write Bode/coherence/stabilization/validation PNGs and "
+                        "a modes table here")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    parser.add_argument("--band", nargs=2, type=float, default=(4.0, 60.0), metavar=("LO_HZ", "HI_HZ"),
+                        help="fit band [Hz] (default 4 60)")
+    parser.add_argument("--max-pairs", type=int, default=2, help="largest number of robot pole-zero pairs tried")
+    parser.add_argument("--pairs", type=int, default=None, help="fix the number of robot pole-zero pairs")
+    parser.add_argument("--estimator", default="auto",
+                        choices=["auto", "periodic", "H1", "H2", "Hv", "two-stage", "indirect"],
+                        help="FRF estimator (auto: periodic for multisine/PRBS, two-stage in closed loop, else H1)")
+    parser.add_argument("--current", default="i_des", choices=["i_des", "i_meas"], help="current used as input")
+
+
+def run(args: argparse.Namespace) -> int:
+    import warnings
+
+    from esu.cli._common import print_json, progress
+    from logging_io import read_log
+    from sysid.errors import SysidWarning
+    from sysid.plant_id import identify_log, summary
+
+    params = dict(band_hz=tuple(args.band), max_pairs=args.max_pairs, n_pairs=args.pairs, estimator=args.estimator,
+                  current=args.current)
+    results = []
+    for path in args.logs:
+        progress(f"identify: reading {path}")
+        log = read_log(path)
+        progress(f"identify: fitting {Path(path).name}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SysidWarning)  # collected in the result and printed below
+            pid = identify_log(log, name=Path(path).name, **params)
+        results.append((path, log, pid))
+        for w in pid.warnings_:
+            progress(f"identify: warning: {Path(path).name}: {w}")
+    path0, _, pid0 = results[0]
+    if args.output:
+        Path(args.output).write_text(pid0.model_.to_json())
+        progress(f"identify: model written to {args.output}")
+    if args.report:
+        _report(Path(args.report), results)
+        progress(f"identify: report written to {args.report}")
+    out = dict(summary(pid0))
+    out["source"] = str(path0)
+    out["model"] = args.output
+    if len(results) > 1:
+        out["logs"] = [{"source": str(p), **summary(r)} for p, _, r in results]
+        out["robot_pair_by_log"] = _pair_table(results)
+    if args.json:
+        print_json(out)
+    else:
+        _print_text(out, results)
+    return 0
+
+
+def _pair_table(results) -> list[dict]:
+    rows = []
+    for path, log, pid in results:
+        cfg = log.config or {}
+        for dof in ("tau", "phi"):
+            m = pid.model_.dof(dof)
+            for i, r in enumerate(m.robot_pairs):
+                rows.append({"source": Path(path).name, "scenario": cfg.get("scenario"), "dof": dof, "pair": i,
+                             "pole_f_hz": r.pole_f_hz, "pole_f_hz_std": r.pole_f_hz_std,
+                             "zero_f_hz": r.zero_f_hz, "zero_f_hz_std": r.zero_f_hz_std})
+    return rows
+
+
+def _print_text(out: dict, results) -> None:
+    from sysid.figures import modes_table
+    from sysid.plant_id import summary
+
+    for path, _, pid in results:
+        print(f"{path}:")
+        print(modes_table({d: pid.model_.dof(d) for d in ("tau", "phi")}))
+        for dof in ("tau", "phi"):
+            s = summary(pid)[dof]
+            v = s["validation"]
+            fit = f"NRMSE {v['nrmse_percent']:.2f} % on held-out data" if v else "no held-out validation"
+            print(f"  {dof}: {s['order']} robot pair(s), {s['estimator']} FRF {s['band_hz'][0]:.3g}-"
+                  f"{s['band_hz'][1]:.3g} Hz, chi2/dof {s['reduced_chi2']:.2f}, {fit}")
+        print()
+
+
+def _report(directory: Path, results) -> None:
+    from sysid.figures import bode_figure, coherence_figure, modes_table, stabilization_figure, validation_figure
+
+    directory.mkdir(parents=True, exist_ok=True)
+    units = {"tau": "m/N", "phi": "rad/(N m)"}
+    lines = ["# Identification report\n"]
+    for k, (path, _, pid) in enumerate(results):
+        stem = Path(path).stem if len(results) > 1 else ""
+        pre = f"{stem}_" if stem else ""
+        lines.append(f"## {Path(path).name}\n")
+        lines.append(modes_table({d: pid.model_.dof(d) for d in ("tau", "phi")}))
+        for dof in ("tau", "phi"):
+            idf = pid.dof_[dof]
+            figs = {
+                "bode": bode_figure(idf, title=f"{dof}: FRF ({idf.estimator_}) and fit", unit=units[dof]),
+                "coherence": coherence_figure(idf, title=f"{dof}: coherence"),
+                "stabilization": stabilization_figure(idf, title=f"{dof}: stabilization diagram"),
+                "validation": validation_figure(idf),
+            }
+            for name, fig in figs.items():
+                fn = f"{pre}{dof}_{name}.png"
+                fig.savefig(directory / fn, dpi=110)
+                lines.append(f"![{dof} {name}]({fn})\n")
+            lines.append(f"- {dof} order: {idf.order_reason_}\n")
+            for w in idf.warnings_:
+                lines.append(f"- {dof} warning: {w}\n")
+    (directory / "report.md").write_text("\n".join(lines))
