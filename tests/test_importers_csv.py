@@ -170,3 +170,12 @@ def test_counter_reset_is_not_taken_for_a_wrap(tmp_path):
     np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), reset.astype(np.uint64))
     assert log.record.notes == ()
     assert [f.count for f in log.checks().of_kind("counter")] == [1]  # the log checks report the jump
+
+
+def test_empty_datetime_cell_is_refused(tmp_path):
+    from logging_io.importers import NonFiniteDataError
+
+    path = tmp_path / "dt_gap.csv"
+    path.write_text("time,x_l [um],x_r [um]\n2026-12-12T10:00:00Z,1,2\n,1,2\n2026-12-12T10:00:00.0004Z,1,2\n")
+    with pytest.raises(NonFiniteDataError, match="1 empty values, the first at sample 1 \\(file line 3\\)"):
+        import_file(path, options=ImportOptions(mode="off"))

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from logging_io.importers.columns import Column, convert_column, signal_names, where
-from logging_io.importers.errors import MissingChannelError, TimeOrderError
+from logging_io.importers.errors import MissingChannelError, NonFiniteDataError, TimeOrderError
 from logging_io.importers.fields import ROBOT, STABILIZER, TIME_FIELD
 from logging_io.importers.mapping import ColumnMapping, FieldSource
 from logging_io.importers.options import ImportOptions
@@ -32,9 +32,15 @@ def datetime_time(table: SourceTable, src: FieldSource, channel: str) -> Column 
         stamps = pd.to_datetime(pd.Series(raw), format="ISO8601", utc=True)
     except (ValueError, TypeError):
         return None
+    if stamps.isna().any():
+        k = int(np.argmax(stamps.isna().to_numpy()))
+        raise NonFiniteDataError(
+            f"time column {src.column!r} holds date-times with {int(stamps.isna().sum())} empty values, the first "
+            f"at {where(table, k)}; expected a time for every sample. Cut or repair the record"
+        )
     ns = stamps.to_numpy(dtype="datetime64[ns]").astype(np.int64)
     zone = "converted to UTC" if pd.Timestamp(raw[0]).tzinfo is not None else "no zone given, taken as UTC"
-    # t = (ns - ns_0) * 1e-9 [s]: exact to the ns for records shorter than ~100 days
+    # t = (ns - ns_0) * 1e-9 [s]; rint(t * 1e9) gives ns back exactly for records up to ~10 days
     values = (ns - ns[0]).astype(np.float64) * 1e-9
     conv = FieldConversion(TIME_FIELD, channel, src.column, f"ISO 8601 date-time, {zone}", "s", 1.0, 1.0)
     return Column(values, conv, None, int(ns[0]))
