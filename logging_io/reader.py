@@ -373,6 +373,9 @@ def _loss_findings(path: Any, losses: list[Loss], plan: FilePlan, t0: int, salva
                    f"complete chunk lost; {upto}. ({loss.message})")
         elif loss.kind == "damaged_chunk":
             msg = f"{path}: damaged chunk: {loss.message}"
+        elif loss.kind == "damaged_records":
+            msg = (f"{path}: {loss.message}; messages logged between t = {_fmt_time(loss.start_time, t0)} "
+                   f"and {_fmt_time(loss.end_time, t0)} lost")
         else:
             msg = f"{path}: {loss.message}"
         severity = "info" if loss.kind == "damaged_tail" else ("warning" if loss.kind == "damaged_summary" else "error")

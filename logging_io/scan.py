@@ -177,79 +177,130 @@ def _read_header(f: BinaryIO) -> Any:
     return Header.read(_stream(f.read(min(length, 1 << 16))))
 
 
+_CHUNK_COMPRESSIONS = (b"zstd", b"lz4", b"")
+
+
+def _chunk_at(f: BinaryIO, pos: int, size: int) -> tuple[int, int] | None:
+    """``(start_time, end_time)`` if a plausible Chunk record starts at ``pos``, else ``None``."""
+    f.seek(pos)
+    head = f.read(41)
+    if len(head) < 41 or head[0] != 0x06:
+        return None
+    _op, length, t0, t1, _usize, _crc, clen = struct.unpack("<BQQQQII", head)
+    comp = f.read(clen) if clen <= 4 else b"?"
+    raw = f.read(8)
+    if comp not in _CHUNK_COMPRESSIONS or len(raw) < 8 or t1 < t0:
+        return None
+    (rlen,) = struct.unpack("<Q", raw)
+    if length != 8 * 3 + 4 + 4 + clen + 8 + rlen or pos + 9 + length > size:
+        return None
+    return t0, t1
+
+
+def _next_chunk(f: BinaryIO, start: int, size: int) -> int | None:
+    """Offset of the next plausible Chunk record at or after ``start`` (resynchronisation)."""
+    import mmap
+
+    if start >= size:
+        return None
+    with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        pos = start
+        while True:
+            # the compression field sits 37 bytes into a chunk record: u32 length + name
+            hits = [mm.find(struct.pack("<I", len(c)) + c, pos + 37) for c in (b"zstd", b"lz4")]
+            hits = [h for h in hits if h >= 0]
+            if not hits:
+                return None
+            cand = min(hits) - 37
+            if cand >= start and _chunk_at(f, cand, size) is not None:
+                return cand
+            pos = cand + 1
+
+
 def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
     """Plan by reading the file record by record (no summary needed).
 
-    Stops at the footer, or at the first record that cannot be read (truncation, broken
-    structure), recording the loss from there to the end of the file.
+    Stops at the footer. Where a record cannot be read (broken structure), the walk
+    resynchronises at the next plausible chunk record and records the skipped bytes; at the
+    end of a truncated file it records the loss from the last complete record to the end.
     """
     from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     _check_magic(f, size)
-    f.seek(0)
     plan = FilePlan(file_size=size, indexed=False)
-    reader = StreamReader(f, skip_magic=False, emit_chunks=True, record_size_limit=max_record_bytes)
-    good_end = 8
-    last: ChunkRef | None = None
+    pos = 8
     done = False
-    try:
-        for rec in reader.records:
-            start = good_end
-            good_end = f.tell()
-            if isinstance(rec, Chunk):
-                last = ChunkRef(
-                    start_time=rec.message_start_time,
-                    end_time=rec.message_end_time,
-                    uncompressed_size=rec.uncompressed_size,
-                    uncompressed_crc=rec.uncompressed_crc,
-                    compression=rec.compression,
-                    compressed_size=len(rec.data),
-                    file_offset=start,
-                    data=rec.data,
-                )
-                plan.chunks.append(last)
-            elif isinstance(rec, MessageIndex):
-                if last is not None:
-                    import numpy as np
+    while not done:
+        f.seek(pos)
+        reader = StreamReader(f, skip_magic=True, emit_chunks=True, record_size_limit=max_record_bytes)
+        good_end = pos
+        last: ChunkRef | None = None
+        try:
+            for rec in reader.records:
+                start = good_end
+                good_end = f.tell()
+                if isinstance(rec, Chunk):
+                    last = ChunkRef(
+                        start_time=rec.message_start_time,
+                        end_time=rec.message_end_time,
+                        uncompressed_size=rec.uncompressed_size,
+                        uncompressed_crc=rec.uncompressed_crc,
+                        compression=rec.compression,
+                        compressed_size=len(rec.data),
+                        file_offset=start,
+                        data=rec.data,
+                    )
+                    plan.chunks.append(last)
+                elif isinstance(rec, MessageIndex):
+                    if last is not None:
+                        import numpy as np
 
-                    if last.message_index is None:
-                        last.message_index = {}
-                    last.message_index[rec.channel_id] = np.array(
-                        rec.records, dtype=[("log_time", "<u8"), ("offset", "<u8")]
-                    ).reshape(-1)
-            elif isinstance(rec, Schema):
-                plan.schemas.setdefault(rec.id, rec)
-            elif isinstance(rec, Channel):
-                plan.channels.setdefault(rec.id, rec)
-            elif isinstance(rec, Message):
-                plan.loose.append((start, rec))
-            elif isinstance(rec, Metadata):
-                plan.metadata[rec.name] = dict(rec.metadata)
-            elif isinstance(rec, Header):
-                plan.profile, plan.library = rec.profile, rec.library
-            elif isinstance(rec, Footer):
+                        if last.message_index is None:
+                            last.message_index = {}
+                        last.message_index[rec.channel_id] = np.array(
+                            rec.records, dtype=[("log_time", "<u8"), ("offset", "<u8")]
+                        ).reshape(-1)
+                elif isinstance(rec, Schema):
+                    plan.schemas.setdefault(rec.id, rec)
+                elif isinstance(rec, Channel):
+                    plan.channels.setdefault(rec.id, rec)
+                elif isinstance(rec, Message):
+                    plan.loose.append((start, rec))
+                elif isinstance(rec, Metadata):
+                    plan.metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, Header):
+                    plan.profile, plan.library = rec.profile, rec.library
+                elif isinstance(rec, Footer):
+                    done = True
+                # any record after a chunk other than its message indexes closes that chunk
+                if not isinstance(rec, (Chunk, MessageIndex)):
+                    last = None
+            if done:
+                f.seek(good_end)
+                if f.read(8) != _MAGIC:
+                    plan.losses.append(Loss("damaged_tail", "no closing magic after the footer", good_end, size - good_end))
+            else:  # pragma: no cover - StreamReader stops only at the footer or by raising
+                plan.losses.append(Loss("truncated", f"no footer after byte {good_end}", good_end, size - good_end))
                 done = True
-            # any record after a chunk other than its message indexes closes that chunk
-            if not isinstance(rec, (Chunk, MessageIndex)):
-                last = None
-    except Exception as exc:  # noqa: BLE001 - any failure of the record walk is a truncation/damage point
-        reason = type(exc).__name__ + (f": {exc}" if str(exc) else "")
-        if done:  # footer read, only the closing magic is bad: no data lost
-            plan.losses.append(Loss("damaged_tail", f"bad closing magic after the footer ({reason})", good_end, size - good_end))
-            return plan
-        if plan.chunks and plan.chunks[-1] is last and last is not None:
-            # the message indexes of the last chunk may be incomplete: walk its records instead
-            last.message_index = None
-        plan.losses.append(
-            Loss(
-                kind="truncated",
-                message=f"file ends or breaks at byte {good_end} of {size} ({reason})",
-                file_offset=good_end,
-                lost_bytes=size - good_end,
-            )
-        )
-        done = True
-    if not done:  # pragma: no cover - the reader stops only at the footer or by raising
-        plan.losses.append(Loss("truncated", f"no footer after byte {good_end}", good_end, size - good_end))
+        except Exception as exc:  # noqa: BLE001 - any failure of the record walk is a truncation/damage point
+            reason = type(exc).__name__ + (f": {exc}" if str(exc) else "")
+            if last is not None and plan.chunks and plan.chunks[-1] is last:
+                # the message indexes of the last chunk may be incomplete: walk its records instead
+                last.message_index = None
+            nxt = _next_chunk(f, good_end + 1, size)
+            if nxt is None:
+                plan.losses.append(Loss("truncated", f"file ends or breaks at byte {good_end} of {size} ({reason})",
+                                        good_end, size - good_end))
+                done = True
+            else:
+                prev_end = max((c.end_time for c in plan.chunks), default=None)
+                t_next = _chunk_at(f, nxt, size)
+                plan.losses.append(Loss(
+                    "damaged_records",
+                    f"record structure broken at byte {good_end} ({reason}); {nxt - good_end} bytes skipped "
+                    f"to the next chunk at byte {nxt}",
+                    good_end, nxt - good_end, prev_end, t_next[0] if t_next else None,
+                ))
+                pos = nxt
     return plan

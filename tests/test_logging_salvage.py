@@ -144,6 +144,28 @@ def test_bit_flips_give_a_clear_error_or_a_salvaged_log(tmp_path, original, pos,
         assert np.isin(c, ref).mean() > 0.99
 
 
+def test_broken_record_structure_without_summary_resynchronises(tmp_path, original):
+    """A crashed writer's file (no summary) with a chunk whose record length is damaged: the walk
+    skips to the next chunk, names the lost time span, and reads everything after it."""
+    data, frames, chunks = original
+    k = len(chunks) // 3
+    start, end, n_stab, t0, t1 = chunks[k]
+    bad = bytearray(data[: chunks[-1][1]])  # cut after the last chunk: no summary, no footer
+    struct.pack_into("<Q", bad, start + 1, 0xFFFF_FFFF_0000)  # the chunk record's length field
+    p = tmp_path / "resync.mcap"
+    p.write_bytes(bytes(bad))
+    with pytest.warns(LogSalvageWarning) as caught:
+        log = read_log(p)
+    messages = [str(w.message) for w in caught]
+    prev_end, next_start = chunks[k - 1][4], chunks[k + 1][3]
+    assert any(f"broken at byte {start}" in m and f"{prev_end * 1e-9:.3f} s and {next_start * 1e-9:.3f} s" in m
+               for m in messages), messages
+    before = sum(c[2] for c in chunks[:k])
+    expected = np.r_[np.arange(before), np.arange(before + n_stab, sum(c[2] for c in chunks))]
+    np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), expected)
+    np.testing.assert_array_equal(log.stabilizer["x_l"].to_numpy(), frames[TOPIC_STABILIZER]["x_l"][expected])
+
+
 def _patch_uncompressed_size(data: bytes, chunk_start: int, value: int) -> bytes:
     bad = bytearray(data)
     struct.pack_into("<Q", bad, chunk_start + 9 + 16, value)  # opcode, length, start, end, -> size
