@@ -1,0 +1,101 @@
+"""End to end on simulator runs: prediction vs the simulator's truth, esu replay/validate, report."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from esu.cli.main import main
+
+SEED = 7
+
+
+@pytest.fixture(scope="module")
+def sim_logs(tmp_path_factory) -> dict[str, Path]:
+    """Simulated identification, reference and stabilized runs (same truth parameters: same seed)."""
+    datasets = pytest.importorskip("datasets")
+    out = tmp_path_factory.mktemp("sim")
+    paths = {}
+    for name in ("ident_open_pose_b", "horizontal_1mps_reference", "horizontal_1mps_stabilized"):
+        paths[name] = datasets.simulate(name, SEED).write(out / f"{name}.mcap")
+    return paths
+
+
+@pytest.fixture(scope="module")
+def model_and_controller(sim_logs, tmp_path_factory):
+    from logging_io import read_log
+
+    stab = read_log(sim_logs["horizontal_1mps_stabilized"])
+    d = tmp_path_factory.mktemp("json")
+    (d / "model.json").write_text(json.dumps(stab.truth["plant_model"]))
+    (d / "controller.json").write_text(json.dumps(stab.config["controller"]))
+    return d / "model.json", d / "controller.json"
+
+
+def test_replay_predicts_simulator_truth_within_tolerance(sim_logs, model_and_controller, capsys):
+    """Truth plant + the controller that ran: predicted max |e_tau| within max(20 %, 3 µm) of /esu/truth."""
+    model, ctrl = model_and_controller
+    rc = main(["replay", str(sim_logs["horizontal_1mps_reference"]), "--model", str(model), "--controller", str(ctrl),
+               "--measured", str(sim_logs["horizontal_1mps_stabilized"]), "--json"])
+    assert rc == 0
+    s = json.loads(capsys.readouterr().out)
+    for key in ("verdict", "max_abs_e_tau_um", "rms_e_tau_um", "max_abs_e_phi_urad", "reduction_factor",
+                "peak_force_n", "rms_force_n", "measured_max_abs_e_tau_um"):
+        assert key in s, key
+    truth = s["truth_max_abs_e_tau_um"]
+    assert abs(s["max_abs_e_tau_um"] - truth) <= max(0.2 * truth, 3.0)
+    assert s["within_tolerance"] is True
+    # as the sensors would show it: predicted vs measured max within 20 %
+    assert abs(s["sensed_max_abs_e_tau_um"] / s["measured_max_abs_e_tau_um"] - 1) < 0.2
+    assert s["verdict"] == "pass" and s["reduction_factor"] > 50
+
+
+def test_validate_identifies_tunes_replays_and_compares(sim_logs, tmp_path, capsys):
+    rc = main(["validate", *(str(p) for p in sim_logs.values()), "--report", "", "--json"])
+    assert rc == 0
+    rows = json.loads(capsys.readouterr().out)
+    names = [r["run"] for r in rows]
+    assert any(n.endswith("-> measured controller") for n in names)
+    assert any(n.endswith("-> tuned controller") for n in names)
+    assert all(r["model"].startswith("identified from") for r in rows)
+    for r in rows:
+        if "truth_max_abs_e_tau_um" in r:  # identified model + measured controller vs the truth
+            assert abs(r["prediction_deviation_um"]) <= max(0.2 * r["truth_max_abs_e_tau_um"], 3.0), r["run"]
+
+
+def test_report_escapes_strings_from_logs(tmp_path):
+    from replay.disturbance import Disturbance
+    from replay.predict import predict
+    from replay.report import RunResult, write_report
+    from replay.sensor import SensorModel
+    from sysid.model import PlantModel
+    from test_replay_kernel import paper_config
+
+    model = PlantModel.nominal()
+    n = 5000
+    w = np.zeros((n, 2)); w[:, 0] = 1e-5 * np.sin(np.arange(n) / 200.0)
+    evil = "<script>alert('x')</script>&"
+    dist = Disturbance(np.arange(n) / 5000.0, w, w, 5000.0, True, SensorModel(source=evil), (1.0, 1.0), evil)
+    p = predict(dist, model, paper_config(model))
+    path = write_report(tmp_path, [RunResult(evil, p)], model, paper_config(model), model_label=evil, notes=[evil])
+    html = path.read_text()
+    assert "<script>" not in html
+    pngs = sorted(q.name for q in tmp_path.glob("*.png"))
+    assert html.count("data:image/png;base64,") == len(pngs) == 4  # error, spectra, Bode, model
+    assert "src='http" not in html and 'src="http' not in html  # self-contained
+    assert "&lt;script&gt;alert(&#x27;x&#x27;)&lt;/script&gt;&amp;" in html
+
+
+def test_cli_errors_are_one_clear_line(tmp_path, capsys, sim_logs):
+    rc = main(["replay", str(sim_logs["horizontal_1mps_reference"]), "--model", str(tmp_path / "none.json"),
+               "--controller", str(tmp_path / "none.json")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "cannot read the plant model" in err and "No such file" in err and "esu identify" in err
+    bad = tmp_path / "spec.json"
+    bad.write_text('{"max_abs_e_tau": 1}')
+    rc = main(["validate", str(sim_logs["ident_open_pose_b"]), "--spec", str(bad), "--report", ""])
+    assert rc == 2 and "unknown spec keys" in capsys.readouterr().err
