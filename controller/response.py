@@ -69,11 +69,15 @@ def continuous_plant(plant: PlantLike) -> tuple[StateSpaceArrays, float]:
 
 @functools.lru_cache(maxsize=64)
 def _discrete_dof_model(plant: DofModel, fs_hz: float) -> StateSpaceArrays:
-    return plant.to_discrete(fs_hz)  # DofModel is frozen and hashable: cache the matrix exponential
+    # exact for any delay (DofModel.to_discrete rounds it to whole samples); DofModel is frozen and
+    # hashable, so the matrix exponentials are cached
+    from controller.sampling import zoh_with_delay
+
+    return zoh_with_delay(plant.to_state_space(), fs_hz, plant.delay_s)
 
 
 def discrete_plant(plant: PlantLike, fs_hz: float) -> StateSpaceArrays:
-    """The sampled plant seen by the controller: ZOH at ``fs_hz`` with its delay as whole samples."""
+    """The sampled plant seen by the controller: exact ZOH at ``fs_hz`` including its (fractional) delay."""
     if isinstance(plant, DofModel):
         return _discrete_dof_model(plant, float(fs_hz))
     if isinstance(plant, StateSpaceArrays):
