@@ -217,72 +217,89 @@ def _next_chunk(f: BinaryIO, start: int, size: int) -> int | None:
             pos = cand + 1
 
 
+def _iter_top_level(f: BinaryIO, pos: int, size: int, max_record_bytes: int):
+    """Yield ``(start, opcode, body)`` of the top-level records from ``pos`` on.
+
+    Raises ``EOFError`` on a record cut off by the end of the file and ``ValueError`` on a
+    record longer than ``max_record_bytes`` (a damaged length field).
+    """
+    f.seek(pos)
+    while True:
+        head = f.read(9)
+        if len(head) < 9:
+            raise EOFError(f"record header at byte {pos} cut off" if head else "no footer before the end of the file")
+        opcode, length = struct.unpack("<BQ", head)
+        if length > max_record_bytes:
+            raise ValueError(f"record at byte {pos} (opcode {opcode:#04x}) declares {length} bytes")
+        if pos + 9 + length > size:
+            raise EOFError(f"record at byte {pos} (opcode {opcode:#04x}, {length} bytes) cut off by the end of the file")
+        body = f.read(length)
+        yield pos, opcode, body
+        pos += 9 + length
+
+
+def _parse_chunk(start: int, body: bytes) -> ChunkRef:
+    t0, t1, usize, crc, clen = struct.unpack_from("<QQQII", body, 0)
+    comp = body[32:32 + clen].decode("utf-8")
+    (rlen,) = struct.unpack_from("<Q", body, 32 + clen)
+    data = body[40 + clen:40 + clen + rlen]
+    if len(data) != rlen:
+        raise ValueError(f"chunk at byte {start}: records length {rlen} overruns the record")
+    return ChunkRef(start_time=t0, end_time=t1, uncompressed_size=usize, uncompressed_crc=crc, compression=comp,
+                    compressed_size=rlen, file_offset=start, data=data)
+
+
 def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
     """Plan by reading the file record by record (no summary needed).
 
     Stops at the footer. Where a record cannot be read (broken structure), the walk
     resynchronises at the next plausible chunk record and records the skipped bytes; at the
     end of a truncated file it records the loss from the last complete record to the end.
+    Chunks and message indexes are parsed here (numpy for the index entries); Schema,
+    Channel, Message, Metadata and Header bodies by ``mcap.records``.
     """
-    from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata, Schema
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Channel, Header, Message, Metadata, Schema
 
     _check_magic(f, size)
     plan = FilePlan(file_size=size, indexed=False)
     pos = 8
     done = False
     while not done:
-        f.seek(pos)
-        reader = StreamReader(f, skip_magic=True, emit_chunks=True, record_size_limit=max_record_bytes)
         good_end = pos
         last: ChunkRef | None = None
         try:
-            for rec in reader.records:
-                start = good_end
-                good_end = f.tell()
-                if isinstance(rec, Chunk):
-                    last = ChunkRef(
-                        start_time=rec.message_start_time,
-                        end_time=rec.message_end_time,
-                        uncompressed_size=rec.uncompressed_size,
-                        uncompressed_crc=rec.uncompressed_crc,
-                        compression=rec.compression,
-                        compressed_size=len(rec.data),
-                        file_offset=start,
-                        data=rec.data,
-                    )
+            for start, opcode, body in _iter_top_level(f, pos, size, max_record_bytes):
+                good_end = start + 9 + len(body)
+                if opcode == 0x06:
+                    last = _parse_chunk(start, body)
                     plan.chunks.append(last)
-                elif isinstance(rec, MessageIndex):
+                elif opcode == 0x07:
                     if last is not None:
-                        import numpy as np
-
-                        if last.message_index is None:
-                            last.message_index = {}
-                        last.message_index[rec.channel_id] = np.array(
-                            rec.records, dtype=[("log_time", "<u8"), ("offset", "<u8")]
-                        ).reshape(-1)
-                elif isinstance(rec, Schema):
+                        index = parse_message_indexes(struct.pack("<BQ", opcode, len(body)) + body)
+                        last.message_index = {**(last.message_index or {}), **index}
+                elif opcode == 0x03:
+                    rec = Schema.read(_stream(body))
                     plan.schemas.setdefault(rec.id, rec)
-                elif isinstance(rec, Channel):
+                elif opcode == 0x04:
+                    rec = Channel.read(_stream(body))
                     plan.channels.setdefault(rec.id, rec)
-                elif isinstance(rec, Message):
-                    plan.loose.append((start, rec))
-                elif isinstance(rec, Metadata):
+                elif opcode == 0x05:
+                    plan.loose.append((start, Message.read(_stream(body), len(body))))
+                elif opcode == 0x0C:
+                    rec = Metadata.read(_stream(body))
                     plan.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Header):
+                elif opcode == 0x01:
+                    rec = Header.read(_stream(body))
                     plan.profile, plan.library = rec.profile, rec.library
-                elif isinstance(rec, Footer):
+                elif opcode == 0x02:  # footer
                     done = True
+                    if f.read(8) != _MAGIC:
+                        plan.losses.append(Loss("damaged_tail", "no closing magic after the footer", good_end,
+                                                size - good_end))
+                    break
                 # any record after a chunk other than its message indexes closes that chunk
-                if not isinstance(rec, (Chunk, MessageIndex)):
+                if opcode not in (0x06, 0x07):
                     last = None
-            if done:
-                f.seek(good_end)
-                if f.read(8) != _MAGIC:
-                    plan.losses.append(Loss("damaged_tail", "no closing magic after the footer", good_end, size - good_end))
-            else:  # pragma: no cover - StreamReader stops only at the footer or by raising
-                plan.losses.append(Loss("truncated", f"no footer after byte {good_end}", good_end, size - good_end))
-                done = True
         except Exception as exc:  # noqa: BLE001 - any failure of the record walk is a truncation/damage point
             reason = type(exc).__name__ + (f": {exc}" if str(exc) else "")
             if last is not None and plan.chunks and plan.chunks[-1] is last:
