@@ -26,6 +26,8 @@ __all__ = [
     "LinearModel",
     "modes",
     "Modes",
+    "linear_model_at",
+    "modes_at_pose",
 ]
 
 
@@ -230,3 +232,42 @@ def modes(A: np.ndarray) -> Modes:
     w = np.abs(lam)
     order = np.argsort(w)
     return Modes(w[order] / (2 * math.pi), -lam.real[order] / w[order])
+
+
+def _pose_angles(pose) -> np.ndarray:
+    from datasets.kinematics import pose_q
+
+    if isinstance(pose, (str, int, float)):
+        return pose_q(pose if isinstance(pose, str) else float(pose))
+    q = np.asarray(pose, dtype=float).reshape(-1)
+    if q.size != 3:
+        raise SimulationError(f"pose must be a name, a wrist X [m] or 3 joint angles [rad]; found {pose!r}")
+    return q
+
+
+def linear_model_at(pose, truth: TruthParams | None = None, rig: RigConfig | None = None, *,
+                    blocked: bool = False) -> LinearModel:
+    """Linearization of the full model at the static equilibrium of ``pose``.
+
+    Parameters
+    ----------
+    pose : str, float or array_like of 3
+        A named pose (``"a"``, ``"b"``, ``"c"``), a wrist ``X`` on the path [m], or joint angles [rad].
+    truth, rig : optional
+        Defaults: nominal truth, default rig.
+    blocked : bool
+        Springs of the unit blocked (the robot with the unit as a rigid payload).
+    """
+    truth = truth or TruthParams.nominal()
+    rig = rig or RigConfig()
+    p = pack_params(truth, rig, blocked=blocked)
+    return linearize(equilibrium(_pose_angles(pose), p), p, rig.force_constant_n_per_a)
+
+
+def modes_at_pose(pose, truth: TruthParams | None = None, rig: RigConfig | None = None, *,
+                  blocked: bool = True) -> Modes:
+    """Linearized eigenfrequencies [Hz] and damping ratios of the robot (unit blocked by default) at ``pose``.
+
+    With ``blocked=False`` the unit's two 22 Hz modes are included.
+    """
+    return modes(linear_model_at(pose, truth, rig, blocked=blocked).A)
