@@ -10,8 +10,6 @@ from __future__ import annotations
 import json
 import warnings
 
-import numpy as np
-import pytest
 
 from logging_io import LogSalvageWarning, read_log
 
