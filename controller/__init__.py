@@ -5,7 +5,10 @@ Never reads logs. See README section "Controller" and docs/interfaces.md for the
 
 from controller.config import SCHEMA_VERSION, ControllerConfig, DofControllerParams
 from controller.discretize import discretize_dof, dof_controller_ss, ppf_state_space, tustin_prewarp_dt
-from controller.errors import AnalysisError, ConfigError, ControllerError, TuningError
+from controller.errors import AnalysisError, ConfigError, ControllerError, ControllerFileError, TuningError
+from controller.export import c_header, matrices_to_dict
+from controller.fig4 import Fig4Case, fig4_cases, loop_summary
+from controller.files import load_controller, load_plant
 from controller.loop import (
     ClosedLoopPoles,
     LoopResponse,
@@ -26,6 +29,7 @@ from controller.robustness import (
     mass_interaction_study,
     plant_family,
 )
+from controller.sampling import zoh_with_delay
 from controller.stabilizer import Stabilizer, StabilizerState, StepOutput, initial_state, stabilizer_step
 from controller.transform import (
     allocation_matrix,
@@ -46,6 +50,15 @@ __all__ = [
     "ConfigError",
     "ControllerConfig",
     "ControllerError",
+    "ControllerFileError",
+    "Fig4Case",
+    "c_header",
+    "fig4_cases",
+    "load_controller",
+    "load_plant",
+    "loop_summary",
+    "matrices_to_dict",
+    "zoh_with_delay",
     "DOFS",
     "DofControllerParams",
     "DofTuning",

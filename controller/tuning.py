@@ -18,6 +18,7 @@ Refuses with :class:`TuningError` and the reason when a step cannot meet its con
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -84,14 +85,26 @@ class TuningResult:
     options: TuningOptions = field(default_factory=TuningOptions)
 
     def to_dict(self) -> dict[str, Any]:
-        from esu.cli._common import to_jsonable  # plain converter of dataclasses / numpy
+        """JSON-ready dict: the config (with schema version), the steps and per-DOF details
+        (non-finite numbers become ``None``)."""
+
+        def clean(v: Any) -> Any:
+            if isinstance(v, float) and not math.isfinite(v):
+                return None
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [clean(x) for x in v]
+            return v
 
         return {
+            "schema": "esu.TuningResult",
+            "schema_version": "1.0",
             "config": self.config.to_dict(),
             "steps": list(self.steps),
-            "tau": to_jsonable(self.tau),
-            "phi": to_jsonable(self.phi),
-            "options": to_jsonable(self.options),
+            "tau": clean(dataclasses.asdict(self.tau)),
+            "phi": clean(dataclasses.asdict(self.phi)),
+            "options": clean(dataclasses.asdict(self.options)),
         }
 
 

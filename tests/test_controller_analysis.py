@@ -186,3 +186,14 @@ def test_zoh_and_delay_phase_costs_at_crossover():
     # ZOH: about half a sample more (Tustin PPF and the sampled plant shift the crossover slightly)
     zoh = 180 * sampled.gain_crossover_hz * T
     assert delayed.phase_margin_deg - sampled.phase_margin_deg == pytest.approx(zoh, abs=0.5)
+
+
+def test_plain_state_space_plant_gives_the_same_analysis():
+    p = _params(0.7, 5.0)
+    ss = NOMINAL.to_state_space()
+    for fs in (None, 5000.0):
+        a = margins(LoopSpec(NOMINAL, p, fs_hz=fs, delay_samples=1), n_grid=4000)
+        b = margins(LoopSpec(ss, p, fs_hz=fs, delay_samples=1), n_grid=4000)
+        assert b.modulus_margin == pytest.approx(a.modulus_margin, rel=1e-9)
+        assert b.phase_margin_deg == pytest.approx(a.phase_margin_deg, rel=1e-9)
+        assert b.stable == a.stable
