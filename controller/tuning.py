@@ -19,6 +19,7 @@ Refuses with :class:`TuningError` and the reason when a step cannot meet its con
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -88,14 +89,8 @@ class TuningResult:
         """JSON-ready dict: the config (with schema version), the steps and per-DOF details
         (non-finite numbers become ``None``)."""
 
-        def clean(v: Any) -> Any:
-            if isinstance(v, float) and not math.isfinite(v):
-                return None
-            if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [clean(x) for x in v]
-            return v
+        def clean(v: Any) -> Any:  # NaN / inf -> None through a strict JSON round trip
+            return json.loads(json.dumps(v), parse_constant=lambda _c: None)
 
         return {
             "schema": "esu.TuningResult",
