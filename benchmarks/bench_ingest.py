@@ -95,6 +95,21 @@ def _read_mcap_per_message(path: Path) -> dict[str, np.ndarray]:
     return cols
 
 
+def _decompress_only(path: Path) -> int:
+    """Read and zstd-decompress every chunk, nothing else: the floor for any reader of the file."""
+    import zstandard
+    from mcap.reader import make_reader
+
+    total = 0
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+        d = zstandard.ZstdDecompressor()
+        for ci in chunks:
+            f.seek(ci.chunk_start_offset + ci.chunk_length - ci.compressed_size)
+            total += len(d.decompress(f.read(ci.compressed_size), max_output_size=ci.uncompressed_size))
+    return total
+
+
 def _best(fn, repeat: int):
     best, out = float("inf"), None
     for _ in range(repeat):
@@ -130,6 +145,9 @@ def main(argv=None) -> int:
             df = _read_toolkit(path)
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
+            t_floor, _ = _best(lambda: _decompress_only(path), args.repeat)
+            print(f"  zstd decompression alone     : {t_floor:7.3f} s  {n / t_floor / 1e6:7.2f} M rows/s  "
+                  f"(the floor for any reader; read_log takes {t_ours / t_floor:.2f} x that)")
             results[kind] = (t_ours, n, size, peak, decoded)
             print(f"  read_log (vectorised)        : {t_ours:7.3f} s  {n / t_ours / 1e6:7.2f} M rows/s  "
                   f"{size / t_ours / 1e6:8.1f} MB/s   peak {peak / 1e6:.1f} MB = {peak / decoded:.2f} x decoded "

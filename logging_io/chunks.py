@@ -74,6 +74,7 @@ def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
     from logging_io.errors import LogSizeError
 
     size = ref.uncompressed_size
+    verified = False
     if size > max_bytes:
         raise LogSizeError(
             f"chunk at byte {ref.file_offset} declares {size} uncompressed bytes; expected at most "
@@ -84,10 +85,12 @@ def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
         import zstandard
 
         try:
-            declared = zstandard.frame_content_size(data)
-            if declared not in (-1, size):
-                raise ChunkDamage(f"zstd frame declares {declared} bytes, chunk header {size}")
+            params = zstandard.get_frame_parameters(data)
+            if params.content_size not in (zstandard.CONTENTSIZE_UNKNOWN, size):
+                raise ChunkDamage(f"zstd frame declares {params.content_size} bytes, chunk header {size}")
             out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+            # a single frame with a checksum was verified by zstd itself (xxhash64 of the output)
+            verified = bool(params.has_checksum)
         except zstandard.ZstdError as exc:
             raise ChunkDamage(f"zstd decompression failed: {exc}") from None
     elif ref.compression == "lz4":
@@ -105,7 +108,7 @@ def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
         raise ChunkDamage(f"unknown chunk compression {ref.compression!r} (expected zstd, lz4 or none)")
     if len(out) != size:
         raise ChunkDamage(f"decompressed to {len(out)} bytes, chunk header says {size}")
-    if ref.uncompressed_crc and zlib.crc32(out) != ref.uncompressed_crc:
+    if ref.uncompressed_crc and not verified and zlib.crc32(out) != ref.uncompressed_crc:
         raise ChunkDamage("CRC mismatch of the uncompressed records")
     return np.frombuffer(out, dtype=np.uint8)
 

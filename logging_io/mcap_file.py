@@ -40,7 +40,8 @@ class McapFileWriter:
         from mcap.records import Header, Statistics
 
         self._stream = stream
-        self._compressor = zstandard.ZstdCompressor(level=zstd_level, write_content_size=True)
+        # the frame checksum (xxhash64) lets a reader verify a chunk while decompressing it
+        self._compressor = zstandard.ZstdCompressor(level=zstd_level, write_content_size=True, write_checksum=True)
         self._crc = 0
         self._schemas: OrderedDict[int, object] = OrderedDict()
         self._channels: OrderedDict[int, object] = OrderedDict()
