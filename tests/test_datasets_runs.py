@@ -209,3 +209,19 @@ def test_cli_simulate_plot_and_errors(tmp_path, capsys):
     assert main(["simulate", "nope", "-o", str(out)]) == 2
     assert "unknown scenario" in capsys.readouterr().err
     assert main(["simulate", "--list"]) == 0
+
+
+def test_cli_controller_option_runs_the_logged_stabilizer(tmp_path):
+    from controller import ControllerConfig
+    from logging_io import read_log
+
+    src = datasets.path("horizontal_1mps_stabilized")
+    out = tmp_path / "short.mcap"
+    assert main(["simulate", "horizontal_1mps_stabilized", "-o", str(out), "--seed", "5", "--duration", "0.2",
+                 "--controller", str(src)]) == 0
+    cfg = ControllerConfig.from_dict(read_log(src, topics=[]).config["controller"])
+    direct = simulate("horizontal_1mps_stabilized", 5, duration_s=0.2, controller_config=cfg)
+    log = read_log(out)
+    np.testing.assert_array_equal(log.stabilizer["i_des_l"], direct.stabilizer["i_des_l"])
+    assert log.config["controller"] == cfg.to_dict()
+    assert main(["simulate", "horizontal_1mps_stabilized", "-o", str(out), "--controller", str(tmp_path / "x.json")]) == 2

@@ -13,8 +13,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="draw the truth parameters from this seed instead (the shipped datasets use 2026)")
     parser.add_argument("--nominal", action="store_true", help="use the nominal truth parameters (no draw)")
     parser.add_argument("--duration", type=float, default=None, help="override the logged duration [s]")
+    parser.add_argument("--controller", default=None, metavar="FILE",
+                        help="stabilizer to run: a ControllerConfig JSON file, or an ESU log whose config has one "
+                             "(default: controller.tune on the nominal plant)")
     parser.add_argument("--list", action="store_true", help="list the scenarios and exit")
     parser.add_argument("--json", action="store_true", help="print the run's truth summary as JSON")
+
+
+def _controller(source: str | None):
+    """A ControllerConfig from a JSON file or from the ``controller`` entry of a log's config."""
+    if source is None:
+        return None
+    from pathlib import Path
+
+    from controller import ControllerConfig
+    from datasets.errors import DatasetError
+
+    p = Path(source)
+    if not p.is_file():
+        raise DatasetError(f"--controller: expected a ControllerConfig JSON file or an ESU log; {source} does not exist")
+    if p.suffix == ".mcap":
+        from logging_io import read_log
+
+        cfg = read_log(p, topics=[]).config.get("controller")
+        if not cfg:
+            raise DatasetError(f"--controller: the log {source} has no controller in its config; pass a JSON file")
+        return ControllerConfig.from_dict(cfg)
+    return ControllerConfig.from_json(p.read_text())
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
             progress(f"simulating {args.scenario}: {pct} %")
 
     res = simulate(args.scenario, args.seed, truth=TruthParams.nominal() if args.nominal else None,
-                   truth_seed=args.truth_seed, duration_s=args.duration, progress=report)
+                   truth_seed=args.truth_seed, duration_s=args.duration, progress=report,
+                   controller_config=_controller(args.controller))
     path = res.write(args.output)
     s = res.truth["summary"]
     if args.json:
