@@ -81,6 +81,26 @@ def python_loop(plant, config, w, noise, quant):
     return y
 
 
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _chain_ns() -> float:
+    import numba
+
+    @numba.njit(cache=True)
+    def chain(n):
+        a = 0.0
+        for _ in range(n):
+            a = a * 0.999999 + 1.0
+        return a
+
+    chain(10)
+    return min(_timed(lambda: chain(2_000_000)) for _ in range(20)) / 2_000_000 * 1e9
+
+
 def main() -> None:
     rng = np.random.default_rng(0)
     model = PlantModel.nominal()
@@ -112,6 +132,18 @@ def main() -> None:
     print(f"  ours  total: {t_ours * 1e3:.1f} ms -> {DURATION_S / t_ours:,.0f}x faster than real time "
           f"(target >= 1000x: {'met' if DURATION_S / t_ours >= 1000 else 'NOT met'})")
     print(f"  saturated samples in this run: {out.saturated.mean():.1%}")
+    # the machine is shared: the best of many short chunks estimates the per-step cost of an
+    # uninterrupted core (time slices of other processes fall into some chunks, not all)
+    chunk = int(0.5 * FS)
+    best_loop = min(_timed(lambda: run_closed_loop(plant, m, w[:chunk], sensor, noise=noise[:chunk])) for _ in range(40))
+    best_filt = min(_timed(lambda: [fixed_gain_smoother(kms[j], sss[j], y_ref[:chunk, j]) for j in range(2)])
+                    for _ in range(40))
+    best = (best_loop + best_filt) / chunk * n
+    print(f"  best of 40 chunks of {chunk} steps: loop {best_loop / chunk * 1e9:.1f} ns/step, filter+smoother "
+          f"{best_filt / chunk * 1e9:.1f} ns/step (2 DOF) -> 60 s in {best * 1e3:.1f} ms = "
+          f"{DURATION_S / best:,.0f}x real time")
+    print(f"  machine load now: a dependent multiply-add chain takes {_chain_ns():.2f} ns/iteration "
+          "(about 1.3 ns on an idle 3 GHz core)")
 
     # peer 1: scipy.signal.dlsim on the linear closed loop (no saturation, no quantization)
     A, B, C, D = linear_closed_loop(plant, m)

@@ -120,7 +120,9 @@ def steady_state(km: KalmanModel) -> SteadyState:
 
 @numba.njit(cache=True)
 def _filter_kernel(F, H, K, y, z0, z_f, z_p):  # pragma: no cover - compiled
+    """Fixed-gain filter using the model's structure: ``F = [[A_T, B_T e_d'], [0, F_d]]``."""
     n = z0.shape[0]
+    nt = n - 3
     zp = z0.copy()
     for k in range(y.shape[0]):
         innov = y[k]
@@ -129,30 +131,33 @@ def _filter_kernel(F, H, K, y, z0, z_f, z_p):  # pragma: no cover - compiled
         for j in range(n):
             z_p[k, j] = zp[j]
             z_f[k, j] = zp[j] + K[j, 0] * innov
-        for i in range(n):
-            acc = 0.0
-            for j in range(n):
+        d = z_f[k, nt]
+        for i in range(nt):  # x_T <- A_T x_T + B_T d
+            acc = F[i, nt] * d
+            for j in range(nt):
                 acc += F[i, j] * z_f[k, j]
             zp[i] = acc
+        v = z_f[k, nt + 1]
+        a = z_f[k, nt + 2]
+        zp[nt] = d + v + 0.5 * a  # white-jerk model (derivatives scaled by T)
+        zp[nt + 1] = v + a
+        zp[nt + 2] = a
 
 
 @numba.njit(cache=True)
-def _smoother_kernel(F, G, z_f, z_s):  # pragma: no cover - compiled
+def _smoother_kernel(G, z_f, z_p, z_s):  # pragma: no cover - compiled
+    """``z_s[k] = z_f[k] + G (z_s[k+1] - z_p[k+1])`` with ``z_p[k+1] = F z_f[k]`` from the filter."""
     N, n = z_f.shape
     for j in range(n):
         z_s[N - 1, j] = z_f[N - 1, j]
-    zpn = np.zeros(n)
+    diff = np.zeros(n)
     for k in range(N - 2, -1, -1):
-        # z_s[k] = z_f[k] + G (z_s[k+1] - F z_f[k])
         for i in range(n):
-            acc = 0.0
-            for j in range(n):
-                acc += F[i, j] * z_f[k, j]
-            zpn[i] = z_s[k + 1, i] - acc
+            diff[i] = z_s[k + 1, i] - z_p[k + 1, i]
         for i in range(n):
             acc = z_f[k, i]
             for j in range(n):
-                acc += G[i, j] * zpn[j]
+                acc += G[i, j] * diff[j]
             z_s[k, i] = acc
 
 
@@ -184,9 +189,9 @@ def fixed_gain_filter(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> tuple[
 
 def fixed_gain_smoother(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> np.ndarray:
     """Steady-state Rauch-Tung-Striebel smoother over ``y (N,)``; returns ``(N, n)`` states."""
-    z_f, _ = fixed_gain_filter(km, ss, y)
+    z_f, z_p = fixed_gain_filter(km, ss, y)
     z_s = np.empty_like(z_f)
-    _smoother_kernel(km.F, ss.G, z_f, z_s)
+    _smoother_kernel(ss.G, z_f, z_p, z_s)
     return z_s
 
 

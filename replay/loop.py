@@ -99,8 +99,9 @@ def run_closed_loop(
     sat = np.empty(n, dtype=np.uint8)
     m = matrices
     f64 = lambda a: np.ascontiguousarray(np.asarray(a, dtype=float))  # noqa: E731
+    Ap, bp, cp = plant.per_dof()
     closed_loop_kernel(
-        f64(plant.A), f64(plant.B), f64(plant.C), f64(m.A), f64(m.B), f64(m.C), f64(m.D),
+        f64(Ap), f64(bp), f64(cp), f64(m.A), f64(m.B), f64(m.C), f64(m.D),
         f64(m.sensor), f64(np.linalg.inv(m.sensor)), f64(m.alloc), f64(m.alloc_inv),
         float(m.f_peak_n), float(m.f_rms_n), float(m.thermal_a), bool(m.thermal_limit),
         int(m.integrator_state), int(m.delay_samples), w, noise, setpoint,

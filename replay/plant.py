@@ -98,13 +98,31 @@ class LoopPlant:
     C: np.ndarray
     fs_hz: float
     delay_samples: tuple[int, int]
+    dofs: tuple[StateSpaceArrays, StateSpaceArrays] | None = None
+
+    def per_dof(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-DOF arrays zero-padded to a common order: ``A (2, n, n)``, ``b (2, n)``, ``c (2, n)``."""
+        if self.dofs is None:
+            raise ReplayInputError("this LoopPlant was built without its per-DOF systems; use loop_plant()")
+        n = max(s.A.shape[0] for s in self.dofs)
+        A = np.zeros((2, n, n))
+        b = np.zeros((2, n))
+        c = np.zeros((2, n))
+        for j, s in enumerate(self.dofs):
+            m = s.A.shape[0]
+            A[j, :m, :m] = s.A
+            b[j, :m] = s.B[:, 0]
+            c[j, :m] = s.C[0]
+        return A, b, c
 
 
 def loop_plant(model: PlantModel, fs_hz: float) -> LoopPlant:
     """Block-diagonal discrete plant of both DOF (each with its delay as whole samples)."""
     if not isinstance(model, PlantModel):
         raise ReplayInputError(f"model must be a sysid.PlantModel; found {type(model).__name__}")
-    ss = block_diag_ss(model.tau.to_discrete(fs_hz), model.phi.to_discrete(fs_hz))
+    dofs = (model.tau.to_discrete(fs_hz), model.phi.to_discrete(fs_hz))
+    ss = block_diag_ss(*dofs)
     if np.any(ss.D != 0.0):
         raise ReplayInputError("the discrete plant has a direct feedthrough; expected a strictly proper plant")
-    return LoopPlant(ss.A, ss.B, ss.C, float(fs_hz), (model.tau.delay_samples(fs_hz), model.phi.delay_samples(fs_hz)))
+    return LoopPlant(ss.A, ss.B, ss.C, float(fs_hz), (model.tau.delay_samples(fs_hz), model.phi.delay_samples(fs_hz)),
+                     dofs)
