@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from controller import ControllerConfig, Stabilizer, discretize_dof, tune
+from controller import Stabilizer, discretize_dof, tune
 from controller.response import discrete_plant
 from sysid.model import PlantModel
 

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
 from controller import (
     DofControllerParams,
-    LoopSpec,
     TuningError,
     TuningOptions,
     closed_loop_poles,
