@@ -72,6 +72,8 @@ def build(names: Sequence[str] | None = None, out_dir: Path = DATA_DIR,
             mode=sc.mode, description=sc.description, size_bytes=f.stat().st_size, sha256=_sha256(f),
             truth={"params": res.truth["params"], "plant": res.truth["plant"], "summary": res.truth["summary"],
                    "robot_modes": res.truth["robot_modes"]},
+            command=f"esu simulate {scenario} -o {f.name} --seed {seed} --truth-seed {TRUTH_SEED}"
+                    + (f" --controller {f.name}" if "controller" in res.config else ""),
         )
         if progress:
             s = res.truth["summary"]

@@ -204,6 +204,9 @@ class RigConfig:
         Rate of the ``/robot/state`` channel [Hz] (e-Series RTDE: 500).
     motor_bandwidth_hz, motor_damping : float
         Motor-side PD position loop of each joint: ``Kp = B w^2``, ``Kd = 2 zeta B w``.
+    payload_kg : float
+        Extra payload rigidly on the wrist body besides the unit [kg] (>= 0; the robot's
+        controller knows it). The first robot mode drops to ~9 Hz at full reach with 5 kg.
     """
 
     fs_hz: float = 5000.0
@@ -223,10 +226,13 @@ class RigConfig:
     robot_state_rate_hz: float = 500.0
     motor_bandwidth_hz: float = 150.0
     motor_damping: float = 0.7
+    payload_kg: float = 0.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
+            if f.name == "payload_kg" and isinstance(v, (int, float)) and math.isfinite(v) and v == 0:
+                continue
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise DatasetError(f"rig setting {f.name} must be a finite positive number; found {v!r}")
         if int(self.substeps) != self.substeps:

@@ -41,6 +41,8 @@ class DatasetInfo:
     sha256 : str
     truth : dict
         Drawn parameters, the plant per DOF and the error summary.
+    command : str
+        The ``esu simulate`` command line that regenerates the file bit for bit.
     """
 
     name: str
@@ -54,6 +56,7 @@ class DatasetInfo:
     size_bytes: int
     sha256: str
     truth: dict = field(default_factory=dict, compare=False)
+    command: str = ""
 
     @property
     def path(self) -> Path:
@@ -61,7 +64,7 @@ class DatasetInfo:
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in ("name", "file", "scenario", "seed", "truth_seed", "duration_s", "mode",
-                                               "description", "size_bytes", "sha256", "truth")}
+                                               "description", "size_bytes", "sha256", "truth", "command")}
 
 
 def read_manifest(manifest: Path = MANIFEST) -> list[DatasetInfo]:

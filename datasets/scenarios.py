@@ -92,6 +92,7 @@ class Scenario:
 _X0, _X1 = PATH_X_M
 _FAST = Trajectory(_X0, (Move(_X1, 1.0, "min_jerk", 0.6), Move(_X0, 1.0, "min_jerk", 0.6)), t_start_s=0.5)
 _SLOW = Trajectory(0.88, (Move(0.96, 0.03, "min_jerk", 0.25),), t_start_s=0.25)
+_FAST_CONST = Trajectory(_X0, (Move(_X1, 1.0, "constant", 0.6), Move(_X0, 1.0, "constant", 0.6)), t_start_s=0.5)
 _PUSH = Trajectory(_X0, (Move(_X1, 0.1, "constant", 1.5),), t_start_s=0.5)
 
 
@@ -116,6 +117,11 @@ SCENARIOS: dict[str, Scenario] = {
         _horizontal("003mps", _SLOW, "stabilizing", "0.03 m/s (peak) minimum-jerk move over part of the path (0.88 -> 0.96 m), stabilized"),
         _horizontal("1mps", _FAST, "blocked", "1 m/s (peak) minimum-jerk forward and backward over the whole path, springs blocked"),
         _horizontal("1mps", _FAST, "stabilizing", "1 m/s (peak) minimum-jerk forward and backward over the whole path, stabilized"),
+        Scenario("horizontal_1mps_constant_reference", "blocked", round(_FAST_CONST.duration_s, 3), trajectory=_FAST_CONST,
+                 description="1 m/s constant velocity (velocity steps: high jerk) forward and backward, springs blocked"),
+        Scenario("horizontal_1mps_constant_stabilized", "stabilizing", round(_FAST_CONST.duration_s, 3),
+                 trajectory=_FAST_CONST,
+                 description="1 m/s constant velocity (velocity steps: high jerk) forward and backward, stabilized"),
         Scenario("push_reference", "blocked", 7.0, trajectory=_PUSH, push_force_n=40.0,
                  description="0.1 m/s constant-velocity move (high jerk at start and stop), 40 N push on the elbow 4-6 s, springs blocked"),
         Scenario("push_stabilized", "stabilizing", 7.0, trajectory=_PUSH, push_force_n=40.0,

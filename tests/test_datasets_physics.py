@@ -221,3 +221,19 @@ def test_modes_of_a_known_oscillator():
     m = ph.modes(A)
     assert m.f_hz[0] == pytest.approx(22.0, rel=1e-12)
     assert m.zeta[0] == pytest.approx(0.01, rel=1e-10)
+
+
+def test_payload_lowers_the_first_mode_to_9_hz_at_full_reach():
+    from datasets import modes_at_pose
+    from datasets.kinematics import ik_wrist
+
+    q_far = ik_wrist(np.array([1.05]), -0.3)[0]
+    q_near = ik_wrist(np.array([0.35]), 0.4)[0]
+    f_far = modes_at_pose(q_far).f_hz[0]
+    f_far_5kg = modes_at_pose(q_far, rig=RigConfig(payload_kg=5.0)).f_hz[0]
+    f_near = modes_at_pose(q_near).f_hz[0]
+    assert 8.5 < f_far_5kg < 10.0 < f_far < 13.0 < 16.0 < f_near < 21.0
+    # a payload with the mass at the flange: the rigid feedforward holds it (the sag grows, but stays small)
+    p = ph.pack_params(TRUTH, RigConfig(payload_kg=5.0), blocked=True)
+    eq = ph.equilibrium(q_far, p)
+    assert np.max(np.abs(eq.x[5:8] - q_far)) < 1e-5  # motors on target: the robot does not see its sag
