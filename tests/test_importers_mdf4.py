@@ -75,3 +75,16 @@ def test_not_an_mdf_file(tmp_path):
     with pytest.raises(UnknownFormatError, match="asammdf cannot read"):
         read_mdf4(bad)
     gc.collect()  # asammdf's half-built MDF4 object complains in __del__; let it do so here
+
+
+def test_reading_is_lazy_only_mapped_signals_are_loaded(tmp_path):
+    s = stabilizer_truth(n=30)
+    table = read_mdf4(write_mdf4(tmp_path / "lazy.mf4", s, robot_truth(n=5)))
+    assert all(sig.values is None for sig in table.signals.values())
+    assert table.signals["x_l"].unit == "mm" and table.signals["t@0"].unit == "s"
+    part = table.loaded(["x_l"])
+    np.testing.assert_allclose(part.signals["x_l"].values, s["x_l"] * 1e3, rtol=RTOL)
+    np.testing.assert_allclose(part.signals["t@0"].values, s["t"], rtol=0, atol=1e-15)
+    assert part.signals["x_r"].values is None and part.signals["q_0"].values is None
+    only_time = table.loaded(["t@1"])  # a time base alone comes from the group's master channel
+    np.testing.assert_allclose(only_time.signals["t@1"].values, 0.01 + np.arange(5) / 500.0, atol=1e-15)

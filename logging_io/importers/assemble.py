@@ -118,6 +118,8 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
                 f"the {ch} channel needs {list(REQUIRED[ch])}; {absent} are missing in "
                 f"{Path(table.path).name!r} (it has {signal_names(table)}). Map them with --map FIELD=COLUMN[:UNIT]"
             )
+    # formats that read lazily (MDF4) read only the mapped signals and their time bases now
+    table = table.loaded([s.column for s in eff.fields.values()] + list(table.time_candidates))
 
     conversions: list[FieldConversion] = []
     converted: dict[str, dict[str, Column]] = {}

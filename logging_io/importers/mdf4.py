@@ -4,11 +4,17 @@ Every channel group is one time base (its master channel, normally ``time`` [s])
 non-master channel becomes a signal with its physical values (the file's conversion rules
 applied) and its unit. A channel name used in several groups is keyed ``name@group``.
 The header's absolute start time becomes the log's ``start_time_ns`` unless overridden.
+
+Reading is lazy: :func:`read_mdf4` reads the channel list; only the signals the mapping uses
+are read (:meth:`SourceTable.loaded`, one ``select`` per import), so a recording with thousands
+of channels costs only what is imported.
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -20,56 +26,89 @@ __all__ = ["FORMAT", "read_mdf4"]
 FORMAT = "mdf4"
 
 
+def _open(p: Path) -> Any:
+    try:
+        from asammdf import MDF
+    except ImportError as exc:  # pragma: no cover - exercised where asammdf is absent
+        raise missing_extra("asammdf", "mdf", "reading an ASAM MDF4 file") from exc
+    try:
+        return MDF(str(p))
+    except Exception as exc:  # noqa: BLE001 - asammdf raises many types on foreign or broken files
+        raise UnknownFormatError(f"asammdf cannot read {p.name!r} as MDF: {type(exc).__name__}: {exc}") from exc
+
+
+def _unit(channel: Any) -> str | None:
+    # asammdf's rule: the conversion's unit if it has one, else the channel's
+    conversion = getattr(channel, "conversion", None)
+    return (getattr(conversion, "unit", "") if conversion is not None else "") or channel.unit or None
+
+
+def _loader(p: Path, where: Mapping[str, tuple[int, int | None]]) -> Any:
+    """``load(names) -> {name: values}``; ``where[name] = (group, index)``, index ``None`` = the master."""
+
+    def load(names: Sequence[str]) -> dict[str, np.ndarray]:
+        mdf = _open(p)
+        try:
+            data = [n for n in names if where[n][1] is not None]
+            selected = mdf.select([(None, *where[n]) for n in data], raw=False) if data else []
+            out = {n: np.asarray(sig.samples) for n, sig in zip(data, selected)}
+            stamps = {where[n][0]: sig.timestamps for n, sig in zip(data, selected)}
+            for n in names:
+                if where[n][1] is None:
+                    g = where[n][0]
+                    t = stamps[g] if g in stamps else mdf.get_master(g)
+                    out[n] = np.asarray(t, dtype=np.float64)
+            return out
+        finally:
+            mdf.close()
+
+    return load
+
+
 def read_mdf4(path: str | Path) -> SourceTable:
-    """Read an MDF4 file into a :class:`SourceTable`.
+    """Read an MDF4 file's channel list into a lazy :class:`SourceTable`.
 
     Raises
     ------
     MissingExtraError
         If ``asammdf`` is not installed (extra ``mdf``).
     UnknownFormatError
-        If asammdf cannot read the file.
+        If asammdf cannot read the file, it is not MDF 4.x, or it holds no data channels.
     """
     p = Path(path)
     if not p.is_file():
         raise SourceFileError(f"source file {str(path)!r} does not exist or is not a file; check the path")
-    try:
-        from asammdf import MDF
-    except ImportError as exc:  # pragma: no cover - exercised where asammdf is absent
-        raise missing_extra("asammdf", "mdf", "reading an ASAM MDF4 file") from exc
-    try:
-        mdf = MDF(str(p))
-    except Exception as exc:  # noqa: BLE001 - asammdf raises many types on foreign or broken files
-        raise UnknownFormatError(f"asammdf cannot read {p.name!r} as MDF: {type(exc).__name__}: {exc}") from exc
+    mdf = _open(p)
     try:
         if not str(mdf.version).startswith("4"):
             raise UnknownFormatError(f"{p.name!r} is MDF version {mdf.version}; expected MDF 4.x (convert it with asammdf)")
-        names = [ch.name for grp in mdf.groups for ch in grp.channels]
+        uses = Counter(ch.name for grp in mdf.groups for ch in grp.channels)
         signals: dict[str, SourceSignal] = {}
+        where: dict[str, tuple[int, int | None]] = {}
         groups: list[dict[str, object]] = []
         for g, grp in enumerate(mdf.groups):
             master = mdf.masters_db.get(g)
-            time_key = f"t@{g}"
-            members = []
-            timestamps = None
-            for i, ch in enumerate(grp.channels):
-                if i == master:
-                    continue
-                sig = mdf.get(group=g, index=i, raw=False)
-                key = ch.name if names.count(ch.name) == 1 else f"{ch.name}@{g}"
-                signals[key] = SourceSignal(key, np.asarray(sig.samples).reshape(-1), sig.unit or None, time_key)
-                timestamps = sig.timestamps
-                members.append(key)
-            if timestamps is None:
+            members = [i for i in range(len(grp.channels)) if i != master]
+            if not members:
                 continue
-            master_unit = grp.channels[master].unit if master is not None else "s"
-            signals[time_key] = SourceSignal(time_key, np.asarray(timestamps, dtype=float), master_unit or "s", time_key)
+            time_key = f"t@{g}"
+            master_unit = _unit(grp.channels[master]) if master is not None else None
+            signals[time_key] = SourceSignal(time_key, None, master_unit or "s", time_key)
+            where[time_key] = (g, None)
+            keys = []
+            for i in members:
+                name = grp.channels[i].name
+                key = name if uses[name] == 1 else f"{name}@{g}"
+                signals[key] = SourceSignal(key, None, _unit(grp.channels[i]), time_key)
+                where[key] = (g, i)
+                keys.append(key)
             comment = getattr(grp.channel_group, "comment", "") or ""
-            groups.append({"group": g, "time_base": time_key, "channels": members, "comment": str(comment)})
+            groups.append({"group": g, "time_base": time_key, "channels": keys, "comment": str(comment)})
         start_ns = int(mdf.header.abs_time) if getattr(mdf.header, "abs_time", None) is not None else None
         info = {"mdf_version": str(mdf.version), "groups": groups}
     finally:
         mdf.close()
-    if not signals:
+    if not groups:
         raise UnknownFormatError(f"{p.name!r} holds no data channels; expected at least one channel group with signals")
-    return SourceTable(path=str(p), format=FORMAT, signals=signals, start_time_ns=start_ns, info=info)
+    return SourceTable(path=str(p), format=FORMAT, signals=signals, start_time_ns=start_ns, info=info,
+                       loader=_loader(p, where))

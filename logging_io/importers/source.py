@@ -6,8 +6,9 @@ Each format reader (``csv_generic``, ``rtde_csv``, ``dspace_mat``, ``mdf4``) ret
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -23,7 +24,8 @@ class SourceSignal:
     name
         The signal's name in the file (column header, dSPACE ``Y(i).Name``, MDF channel name).
     values
-        Shape ``(n,)``; numeric, or ``object`` when the file holds text there.
+        Shape ``(n,)``; numeric, or ``object`` when the file holds text there. ``None`` while not
+        loaded (formats that read only the mapped signals, see :meth:`SourceTable.loaded`).
     unit
         The unit the file gives, ``None`` if it gives none.
     timebase
@@ -32,12 +34,12 @@ class SourceSignal:
     """
 
     name: str
-    values: np.ndarray
+    values: np.ndarray | None
     unit: str | None = None
     timebase: str | None = None
 
     def __post_init__(self) -> None:
-        if np.ndim(self.values) != 1:
+        if self.values is not None and np.ndim(self.values) != 1:
             raise ValueError(
                 f"signal {self.name!r} must be one-dimensional (n_samples,); found shape "
                 f"{np.shape(self.values)}"
@@ -67,6 +69,9 @@ class SourceTable:
         Sample rate the file declares (dSPACE ``Capture.SamplingPeriod``), else ``None``.
     info
         Format-specific facts recorded in the conversion metadata (dialect, MAT version, ...).
+    loader
+        For formats that read lazily: ``loader(names) -> {name: values}`` reads the values of
+        the named signals (time bases included); ``None`` when every signal is loaded.
     """
 
     path: str
@@ -77,6 +82,7 @@ class SourceTable:
     start_time_ns: int | None = None
     fs_hz_hint: float | None = None
     info: Mapping[str, Any] = field(default_factory=dict)
+    loader: Callable[[Sequence[str]], Mapping[str, np.ndarray]] | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         dangling = {n: s.timebase for n, s in self.signals.items() if s.timebase is not None and s.timebase not in self.signals}
@@ -85,3 +91,19 @@ class SourceTable:
         unknown = {f: c for f, c in self.default_mapping.items() if c not in self.signals}
         if unknown:
             raise ValueError(f"default mapping names columns that are not in the table: {unknown}")
+
+    def loaded(self, names: Iterable[str]) -> "SourceTable":
+        """This table with the values of ``names`` and of their time bases read (a no-op when loaded)."""
+        wanted = {n for n in names if n in self.signals}
+        wanted |= {self.signals[n].timebase for n in wanted if self.signals[n].timebase is not None}
+        missing = sorted(n for n in wanted if self.signals[n].values is None)
+        if not missing:
+            return self
+        if self.loader is None:
+            raise ValueError(f"signals {missing} have no values and the table has no loader")
+        values = self.loader(missing)
+        signals = {
+            n: (dataclasses.replace(sig, values=np.asarray(values[n]).reshape(-1)) if n in values else sig)
+            for n, sig in self.signals.items()
+        }
+        return dataclasses.replace(self, signals=signals)
