@@ -157,3 +157,15 @@ def test_a_mapping_unit_overriding_the_files_is_noted(tmp_path):
     np.testing.assert_allclose(log.stabilizer["x_l"].to_numpy(), s["x_l"] / MM * 1e-6, rtol=RTOL)
     assert log.record.notes == (
         "stabilizer.x_l: the mapping's unit 'um' overrides the file's 'mm' for 'Model Root/Sensors/x_l'",)
+
+
+def test_v73_reads_only_the_mapped_signals_data(tmp_path):
+    s = stabilizer_truth(n=25)
+    table = read_dspace_mat(write_dspace_mat_v73(tmp_path / "lazy.mat", dspace_measurement(s)))
+    assert all(sig.values is None for sig in table.signals.values())
+    part = table.loaded(["Model Root/Sensors/x_l"])
+    np.testing.assert_allclose(part.signals["Model Root/Sensors/x_l"].values, s["x_l"] / MM, rtol=0)
+    np.testing.assert_array_equal(part.signals["Time"].values, s["t"])
+    assert part.signals["Model Root/Diag/temperature"].values is None
+    v5 = read_dspace_mat(write_dspace_mat_v5(tmp_path / "eager.mat", dspace_measurement(s)))
+    assert v5.loader is None and all(sig.values is not None for sig in v5.signals.values())

@@ -8,19 +8,19 @@ ControlDesk writes one struct variable (named after the measurement) with
 * ``Capture.SamplingPeriod`` [s] (with ``Downsampling``), also found under ``Description.Capture``.
 
 Signals match schema fields by full name or by the last component of their path; a mapping
-can name either.
+can name either. In a v7.3 file only the mapped signals' data are read.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from logging_io.importers.errors import UnknownFormatError
-from logging_io.importers.matfile import load_mat
+from logging_io.importers.matfile import H5Array, load_mat, read_h5_arrays
 from logging_io.importers.source import SourceSignal, SourceTable
 
 __all__ = ["FORMAT", "read_dspace_mat"]
@@ -102,7 +102,15 @@ def read_dspace_mat(path: str | Path, variable: str | None = None) -> SourceTabl
         For a v7.3 file without h5py installed.
     """
     p = Path(path)
-    version, variables = load_mat(p)
+    version, variables = load_mat(p, lazy=("Data",))
+    lazy: dict[str, str] = {}  # signal -> HDF5 dataset of its data (v7.3: read only when mapped)
+
+    def values_of(signal: str, data: Any) -> np.ndarray | None:
+        if isinstance(data, H5Array):
+            lazy[signal] = data.name
+            return None
+        return np.asarray(data).reshape(-1) if data is not None else np.zeros(0)
+
     name, meas = _find_measurement(variables, p, variable)
     xs, ys = _as_list(meas["X"]), _as_list(meas["Y"])
     if not xs or not ys:
@@ -119,7 +127,7 @@ def read_dspace_mat(path: str | Path, variable: str | None = None) -> SourceTabl
         if not x_unit:  # ControlDesk time bases are in seconds; record that we took it so
             x_unit = "s"
             assumed.append(x_name)
-        signals[x_name] = SourceSignal(x_name, np.asarray(x.get("Data")).reshape(-1), x_unit, x_name)
+        signals[x_name] = SourceSignal(x_name, values_of(x_name, x.get("Data")), x_unit, x_name)
     for i, y in enumerate(ys, start=1):
         y_name = _text(y.get("Name")) or f"Y({i})"
         if y_name in signals:
@@ -129,11 +137,15 @@ def read_dspace_mat(path: str | Path, variable: str | None = None) -> SourceTabl
             raise UnknownFormatError(
                 f"{p.name!r}: signal {y_name!r} has XIndex {x_index}; expected 1..{len(xs)} (the number of time bases)"
             )
-        data = y.get("Data")
-        values = np.asarray(data).reshape(-1) if data is not None else np.zeros(0)
-        signals[y_name] = SourceSignal(y_name, values, _text(y.get("Unit")) or None, x_names[x_index - 1])
+        signals[y_name] = SourceSignal(y_name, values_of(y_name, y.get("Data")), _text(y.get("Unit")) or None,
+                                       x_names[x_index - 1])
     fs_hint, capture_info = _sampling(meas)
     info = {"mat_version": version, "measurement": name, "time_bases": x_names, **capture_info}
     if assumed:
         info["time_unit_assumed_s"] = assumed
-    return SourceTable(path=str(p), format=FORMAT, signals=signals, fs_hz_hint=fs_hint, info=info)
+    def load(names: Sequence[str]) -> dict[str, np.ndarray]:
+        arrays = read_h5_arrays(p, [lazy[n] for n in names])
+        return {n: np.asarray(arrays[lazy[n]]).reshape(-1) for n in names}
+
+    return SourceTable(path=str(p), format=FORMAT, signals=signals, fs_hz_hint=fs_hint, info=info,
+                       loader=load if lazy else None)

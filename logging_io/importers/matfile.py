@@ -7,14 +7,15 @@ ControlDesk exports needs (numeric, char, struct, cell) is decoded.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from logging_io.importers.errors import SourceFileError, UnknownFormatError, missing_extra
 
-__all__ = ["mat_version", "load_mat"]
+__all__ = ["mat_version", "load_mat", "H5Array", "read_h5_arrays"]
 
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
@@ -73,13 +74,40 @@ def _load_v5(path: Path) -> dict[str, Any]:
     return {k: walk(v) for k, v in raw.items() if not k.startswith("__")}
 
 
-def _load_v73(path: Path) -> dict[str, Any]:
+@dataclass(frozen=True)
+class H5Array:
+    """A numeric MAT v7.3 array not read yet: the HDF5 dataset ``name`` in ``path``."""
+
+    path: Path
+    name: str
+
+    def read(self) -> np.ndarray:
+        """The array, as :func:`load_mat` would return it."""
+        return read_h5_arrays(self.path, [self.name])[self.name]
+
+
+def _h5py() -> Any:
     try:
         import h5py
     except ImportError as exc:  # pragma: no cover - exercised where h5py is absent
         raise missing_extra("h5py", "mat73", "reading a MAT v7.3 (HDF5) file") from exc
+    return h5py
 
-    def decode(obj: Any, f: Any) -> Any:
+
+def read_h5_arrays(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
+    """Read numeric datasets of a MAT v7.3 file by HDF5 name (MATLAB's column-major layout undone)."""
+    h5py = _h5py()
+    try:
+        with h5py.File(path, "r") as f:
+            return {n: _simplify(np.asarray(f[n][()]).T) for n in names}
+    except (OSError, KeyError) as exc:
+        raise UnknownFormatError(f"h5py cannot read {path.name!r} as MAT v7.3 (HDF5): {exc}") from exc
+
+
+def _load_v73(path: Path, lazy: frozenset[str]) -> dict[str, Any]:
+    h5py = _h5py()
+
+    def decode(obj: Any, f: Any, key: str = "") -> Any:
         cls = obj.attrs.get("MATLAB_class", b"")
         cls = cls.decode() if isinstance(cls, bytes) else str(cls)
         if isinstance(obj, h5py.Group):
@@ -90,10 +118,12 @@ def _load_v73(path: Path) -> dict[str, Any]:
                 # struct array: each field is an array of references (without MATLAB_class, which
                 # is what tells it from a cell array), one per element
                 n = next(iter(refs.values())).size
-                return [{k: decode(f[d[()].ravel(order="F")[j]], f) for k, d in refs.items()} for j in range(n)]
-            return {k: decode(d, f) for k, d in fields.items()}
+                return [{k: decode(f[d[()].ravel(order="F")[j]], f, k) for k, d in refs.items()} for j in range(n)]
+            return {k: decode(d, f, k) for k, d in fields.items()}
         if obj.attrs.get("MATLAB_empty", 0):
             return "" if cls == "char" else np.zeros(0)
+        if key in lazy and cls not in ("char", "cell") and obj.dtype != h5py.ref_dtype:
+            return H5Array(path, obj.name)
         data = obj[()]
         if obj.dtype == h5py.ref_dtype:  # cell array
             return [decode(f[r], f) for r in np.asarray(data).ravel(order="F")]
@@ -105,15 +135,19 @@ def _load_v73(path: Path) -> dict[str, Any]:
 
     try:
         with h5py.File(path, "r") as f:
-            return {k: decode(f[k], f) for k in f.keys() if not k.startswith("#")}
+            return {k: decode(f[k], f, k) for k in f.keys() if not k.startswith("#")}
     except OSError as exc:
         raise UnknownFormatError(f"h5py cannot read {path.name!r} as MAT v7.3 (HDF5): {exc}") from exc
 
 
-def load_mat(path: str | Path) -> tuple[str, dict[str, Any]]:
-    """Load every variable of a MAT file; returns ``(version, {name: value})``."""
+def load_mat(path: str | Path, lazy: Sequence[str] = ()) -> tuple[str, dict[str, Any]]:
+    """Load every variable of a MAT file; returns ``(version, {name: value})``.
+
+    In a v7.3 file, numeric struct fields named in ``lazy`` (e.g. ``"Data"``) are not read but
+    returned as :class:`H5Array` handles; v5 files are always read whole (scipy).
+    """
     p = Path(path)
     if not p.is_file():
         raise SourceFileError(f"source file {str(path)!r} does not exist or is not a file; check the path")
     version = mat_version(p)
-    return version, (_load_v73(p) if version == "7.3" else _load_v5(p))
+    return version, (_load_v73(p, frozenset(lazy)) if version == "7.3" else _load_v5(p))
