@@ -24,7 +24,8 @@ def _plt():
 
 
 def plot_fig4(
-    cases: Sequence[Fig4Case], f_hz: np.ndarray, G: dict[str, np.ndarray], path: str | Path, *, title: str = ""
+    cases: Sequence[Fig4Case], f_hz: np.ndarray, G: dict[str, np.ndarray], path: str | Path, *, title: str = "",
+    dof: str = "tau",
 ) -> Path:
     """Magnitude and phase of ``tau / tau_d`` for the Fig. 4 cases (P + I without PPF drawn dashed)."""
     plt = _plt()
@@ -37,14 +38,14 @@ def plot_fig4(
         )
         ax_m.semilogx(f_hz, 20 * np.log10(np.abs(g)), style, label=label, lw=1.2)
         ax_p.semilogx(f_hz, np.degrees(np.unwrap(np.angle(g))), style, lw=1.2)
-    ax_m.set_ylabel("|tau / tau_d| [dB]")
+    ax_m.set_ylabel(f"|{dof} / {dof}_d| [dB]")
     ax_m.set_ylim(-60, 70)
     ax_m.grid(True, which="both", alpha=0.3)
     ax_m.legend(fontsize=7, loc="upper left", framealpha=0.9)
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel("frequency [Hz]")
     ax_p.grid(True, which="both", alpha=0.3)
-    ax_m.set_title(title or "Closed loop tau/tau_d (continuous design loop, cf. paper Fig. 4)")
+    ax_m.set_title(title or f"Closed loop {dof}/{dof}_d (continuous design loop, cf. paper Fig. 4)")
     fig.tight_layout()
     p = Path(path)
     fig.savefig(p, dpi=110)

@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
             d = Path(args.plot)
             d.mkdir(parents=True, exist_ok=True)
             figures.append(plot_fig4(cases, f, G, d / f"fig4_{dof}.png",
-                                     title=f"{dof}: closed loop {dof}/{dof}_d (continuous design loop, cf. paper Fig. 4)"))
+                                     dof=dof))
             figures.append(plot_loop(loop_response(loop_spec(pd, config, dof)), config, d / f"loop_{dof}.png",
                                      title=f"{dof}: loop as implemented ({config.fs_hz:.0f} Hz, ZOH plant, "
                                            f"{config.delay_samples} sample(s) delay)"))
