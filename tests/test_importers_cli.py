@@ -97,3 +97,20 @@ def test_checks_flag_values_implausible_in_si_and_strict_refuses(tmp_path, capsy
     out.unlink()
     assert main(["convert", str(path), str(out), "--mode", "off", "--strict"]) == 2
     assert "fail the log checks" in capsys.readouterr().err and not out.exists()
+
+
+def test_list_shows_signals_units_and_their_fields(tmp_path, capsys):
+    from test_importers_helpers import dspace_measurement, write_dspace_mat_v73
+
+    s = stabilizer_truth(n=20)
+    path = write_dspace_mat_v73(tmp_path / "exp.mat", dspace_measurement(s))
+    assert main(["convert", str(path), "--list"]) == 0
+    text = capsys.readouterr().out
+    assert "exp.mat (dspace_mat): 7 signals" in text
+    assert "Model Root/Sensors/x_r [µm] on Time  -> x_r" in text
+    assert "Model Root/Diag/temperature [degC] on Time\n" in text
+    assert main(["convert", str(path), "--list", "--json", "--map", "x_l=Model Root/Diag/temperature"]) == 0
+    listing = json.loads(capsys.readouterr().out)
+    fields = {sig["name"]: sig["field"] for sig in listing["signals"]}
+    assert fields["Model Root/Diag/temperature"] == "x_l" and fields["Model Root/Sensors/x_l"] is None
+    assert main(["convert", str(path)]) == 2 and "expected an output file" in capsys.readouterr().err

@@ -6,7 +6,7 @@ import argparse
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the library is imported inside run() only
-    from logging_io.importers import ConversionRecord
+    from logging_io.importers import ColumnMapping, ConversionRecord
 
 __all__ = ["add_arguments", "run"]
 
@@ -14,7 +14,9 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``esu convert``."""
     parser.add_argument("source", metavar="IN", help="source file (.csv/.txt, RTDE .csv, dSPACE .mat, .mf4)")
-    parser.add_argument("output", metavar="OUT.mcap", help="ESU log to write (overwritten)")
+    parser.add_argument("output", metavar="OUT.mcap", nargs="?", help="ESU log to write (overwritten)")
+    parser.add_argument("--list", action="store_true",
+                        help="list IN's signals (unit, time base, the schema field each fills) and exit")
     parser.add_argument("--format", choices=["csv", "rtde_csv", "dspace_mat", "mdf4"],
                         help="source format (default: detected from the file)")
     parser.add_argument("--map", dest="maps", action="append", default=[], metavar="FIELD=COLUMN[:UNIT]",
@@ -77,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
         reader_options["decimal"] = args.decimal
     if args.variable:
         reader_options["variable"] = args.variable
+    if args.list:
+        return _list(args, mapping if mapping.fields else None, reader_options)
+    if args.output is None and not args.dry_run:
+        raise MappingError("expected an output file OUT.mcap (or --dry-run / --list); found none")
     progress(f"reading {args.source}")
     imported = import_file(args.source, format=args.format, mapping=mapping if mapping.fields else None,
                            options=options, **reader_options)
@@ -119,6 +125,26 @@ def run(args: argparse.Namespace) -> int:
     print("  checks: ok" if not checks.findings else "  checks:")
     for f in checks.findings:
         print(f"    {f.severity}: {f.topic} {f.message}")
+    return 0
+
+
+def _list(args: argparse.Namespace, mapping: "ColumnMapping | None", reader_options: dict) -> int:
+    """``--list``: the source's signals and the field each would fill."""
+    from esu.cli._common import print_json
+    from logging_io.importers import list_signals
+
+    listing = list_signals(args.source, format=args.format, mapping=mapping, **reader_options)
+    if args.json:
+        print_json(listing)
+        return 0
+    print(f"{listing['source_file']} ({listing['format']}): {len(listing['signals'])} signals")
+    for sig in listing["signals"]:
+        samples = "" if sig["samples"] is None else f" {sig['samples']} samples"
+        base = f" on {sig['time_base']}" if sig["time_base"] and sig["time_base"] != sig["name"] else ""
+        target = f"  -> {sig['field']}" if sig["field"] else ""
+        print(f"  {sig['name']} [{sig['unit'] or '-'}]{base}{samples}{target}")
+    if listing["mapping_problem"]:
+        print(f"  mapping: {listing['mapping_problem']}")
     return 0
 
 

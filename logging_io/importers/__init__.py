@@ -22,6 +22,7 @@ from logging_io.importers.errors import (
     UnknownFormatError,
     UnknownUnitError,
 )
+from logging_io.importers.listing import list_signals
 from logging_io.importers.mapping import ColumnMapping, FieldSource
 from logging_io.importers.mdf4 import read_mdf4
 from logging_io.importers.options import MODE_NAMES, ImportOptions
@@ -35,6 +36,7 @@ __all__ = [
     "import_file",
     "write_imported",
     "combine",
+    "list_signals",
     "read_source",
     "detect_format",
     "FORMATS",
