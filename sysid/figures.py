@@ -114,10 +114,10 @@ def validation_figure(idf: DofIdentifier, *, title: str = ""):
     if v is None:
         a1.text(0.5, 0.5, "no held-out data", ha="center", transform=a1.transAxes)
         return fig
-    for ax, x, r, name in ((a1, v.lags, v.autocorr, "residual autocorrelation"),
-                           (a2, v.xlags, v.crosscorr, "input x residual cross-correlation")):
+    for ax, x, r, name, b in ((a1, v.lags, v.autocorr, "residual autocorrelation", v.band),
+                              (a2, v.xlags, v.crosscorr, "input x residual cross-correlation", v.band_cross)):
         ax.stem(x, r, basefmt=" ", markerfmt=".")
-        ax.axhspan(-v.band, v.band, color="C2", alpha=0.2, label="99 % band")
+        ax.axhspan(-b, b, color="C2", alpha=0.2, label="99 % band")
         ax.set_ylabel(name, fontsize=8)
         ax.grid(True, alpha=0.3)
     a2.set_xlabel("lag [decimated samples]")

@@ -32,7 +32,10 @@ class Validation:
     crosscorr : ndarray, shape (2 max_lag + 1,)
         Normalised cross-correlation between input and residual.
     band : float
-        99 % confidence band ``2.58 / sqrt(N)`` for white, independent sequences.
+        99 % confidence band ``2.58 / sqrt(N)`` of the residual autocorrelation (white residual).
+    band_cross : float
+        99 % band of the cross-correlation for independent but coloured sequences (Bartlett):
+        ``2.58 sqrt(sum_k r_uu(k) r_ee(k) / N)``, which reduces to ``2.58 / sqrt(N)`` when either is white.
     frac_auto_outside, frac_cross_outside : float
         Fraction of lags (excluding lag 0 of the autocorrelation) outside the band.
     n_samples : int
@@ -45,6 +48,7 @@ class Validation:
     xlags: np.ndarray
     crosscorr: np.ndarray
     band: float
+    band_cross: float
     frac_auto_outside: float
     frac_cross_outside: float
     n_samples: int
@@ -113,8 +117,11 @@ def validate(model: DofModel, u: np.ndarray, y: np.ndarray, fs_hz: float, holdou
     auto = ra[max_lag:]
     xl, rx = correlation(ud, e, max_lag)
     band = 2.58 / math.sqrt(e.size)
+    # Bartlett: var r_ue(l) ~ (1/N) sum_k r_uu(k) r_ee(k) for independent u and e
+    _, ruu = correlation(ud, ud, max_lag)
+    band_x = 2.58 * math.sqrt(max(float(np.sum(ruu * ra)), 1.0) / e.size)
     return Validation(
-        nrmse_percent=nr, lags=lags, autocorr=auto, xlags=xl, crosscorr=rx, band=band,
+        nrmse_percent=nr, lags=lags, autocorr=auto, xlags=xl, crosscorr=rx, band=band, band_cross=band_x,
         frac_auto_outside=float(np.mean(np.abs(auto[1:]) > band)),
-        frac_cross_outside=float(np.mean(np.abs(rx) > band)), n_samples=int(yy.size),
+        frac_cross_outside=float(np.mean(np.abs(rx) > band_x)), n_samples=int(yy.size),
     )
