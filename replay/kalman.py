@@ -209,8 +209,8 @@ def fit_process_noise(
 
     ``y`` is one record ``(n,)`` or a list of segments whose log-likelihoods add up.
 
-    A coarse grid (every two decades) finds the bracket, a bounded scalar search on ``log10 q``
-    refines it to about 0.05 decades.
+    A coarse grid (every three decades) finds the bracket, a bounded scalar search on ``log10 q``
+    refines it to about 0.1 decades.
     """
 
     segments = [np.asarray(s, dtype=float) for s in (y if isinstance(y, (list, tuple)) else [y])]
@@ -221,9 +221,9 @@ def fit_process_noise(
         return -sum(log_likelihood(km, ss, s) for s in segments)
 
     lo, hi = math.log10(bounds[0]), math.log10(bounds[1])
-    grid = np.arange(lo, hi + 1e-9, 2.0)
+    grid = np.arange(lo, hi + 1e-9, 3.0)
     vals = [nll(g) for g in grid]
     i = int(np.argmin(vals))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    res = scipy.optimize.minimize_scalar(nll, bounds=(a, b), method="bounded", options={"xatol": 0.05})
+    res = scipy.optimize.minimize_scalar(nll, bounds=(a, b), method="bounded", options={"xatol": 0.1})
     return float(10.0 ** res.x)

@@ -73,8 +73,11 @@ def pair_key(nl: NamedLog) -> str:
 
 
 def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = (),
-                   progress: Callable[[str], None] | None = None) -> tuple[Any, str]:
-    """Identify the plant from the identification runs (the first one that succeeds).
+                   progress: Callable[[str], None] | None = None, choose: str = "best") -> tuple[Any, str]:
+    """Identify the plant from the identification runs.
+
+    ``choose="best"`` identifies every run and keeps the model with the lowest validation NRMSE;
+    ``"first"`` keeps the first run that succeeds.
 
     Falls back to the truth plant stored in a simulated run (``esu.truth`` ``plant_model``) only when
     identification is impossible, and says so in the label.
@@ -88,8 +91,11 @@ def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = 
     except ImportError as exc:  # pragma: no cover - sysid always ships PlantIdentifier now
         PlantIdentifier = None
         reasons.append(f"sysid identification unavailable ({exc})")
+    found: list[tuple[float, Any, str]] = []
     if PlantIdentifier is not None:
         for nl in ident:
+            if found and choose == "first":
+                break
             geo = run_geometry(nl.log.config)
             say(f"identify: {nl.name}")
             try:
@@ -98,9 +104,16 @@ def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = 
                     force_constant_n_per_a=geo["force_constant_n_per_a"], excitation=nl.log.config.get("excitation"),
                     sources=(nl.name,),
                 )
-                return idf.model_, f"identified from {nl.name} ({idf.model_.provenance.method})"
+                nrmse = idf.model_.provenance.fit_nrmse_percent
+                found.append((nrmse if nrmse == nrmse else float("inf"), idf.model_,
+                              f"identified from {nl.name} ({idf.model_.provenance.method}, fit NRMSE {nrmse:.1f} %)"))
             except Exception as exc:  # noqa: BLE001 - try the next run, report why at the end
                 reasons.append(f"{nl.name}: {type(exc).__name__}: {exc}")
+    if found:
+        _, model, label = min(found, key=lambda f: f[0])
+        if len(found) > 1:
+            label += f"; best of {len(found)} identification runs"
+        return model, label
     for nl in list(ident) + list(fallback):
         truth = nl.log.truth or {}
         if "plant_model" in truth:
@@ -111,6 +124,26 @@ def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = 
         "no plant model: identification failed or no identification run was given, and no run carries a truth "
         f"plant. Give an ident_open/ident_closed run. Details: {'; '.join(reasons) or 'none'}"
     )
+
+
+def tune_with_fallback(model: Any, base: Any, progress: Callable[[str], None]) -> tuple[Any, tuple[str, ...]]:
+    """``controller.tune`` with the default targets; if they cannot be met, lower the closed-loop
+    resonance target (100 Hz, then 80 Hz) and say so in the steps."""
+    from controller.errors import TuningError
+    from controller.tuning import TuningOptions, tune
+
+    notes: list[str] = []
+    for f_hz in (None, 100.0, 80.0):
+        opts = TuningOptions() if f_hz is None else TuningOptions(target_resonance_hz=f_hz)
+        try:
+            res = tune(model, opts, base=base)
+            if notes:
+                notes.append(f"tuned with target_resonance_hz = {opts.target_resonance_hz} Hz instead")
+            return res.config, tuple(notes) + tuple(str(s) for s in getattr(res, "steps", ()))
+        except TuningError as exc:
+            notes.append(f"tuning for a {opts.target_resonance_hz:g} Hz closed-loop resonance failed: {str(exc)[:300]}")
+            progress(f"tune: {notes[-1]}")
+    raise ReplayDataError("tuning failed for every resonance target: " + " | ".join(notes))
 
 
 def _measured_controller(nl: NamedLog) -> Any:
@@ -129,10 +162,14 @@ def run_pipeline(
     spec: Spec | None = None,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    ident_names: Sequence[str] | None = None,
 ) -> PipelineResult:
-    """Identify, tune, replay every reference (and stabilized) run and compare; see the module docstring."""
+    """Identify, tune, replay every reference (and stabilized) run and compare; see the module docstring.
+
+    ``ident_names`` restricts identification to these runs (default: all identification runs,
+    the best fit is kept).
+    """
     from controller.config import ControllerConfig, DofControllerParams
-    from controller.tuning import tune
 
     say = progress or (lambda _m: None)
     spec = spec or Spec()
@@ -142,7 +179,8 @@ def run_pipeline(
     notes = [f"runs: {', '.join(f'{k}: {len(v)}' for k, v in groups.items() if v)}"]
     if not groups["reference"] and not groups["stabilized"]:
         raise ReplayDataError("nothing to replay: expected at least one reference (blocked) or stabilized run")
-    model, label = identify_model(groups["ident"], fallback=groups["reference"] + groups["stabilized"], progress=say)
+    ident = [nl for nl in groups["ident"] if ident_names is None or nl.name in ident_names]
+    model, label = identify_model(ident, fallback=groups["reference"] + groups["stabilized"], progress=say)
     first = (groups["reference"] + groups["stabilized"])[0]
     geo = run_geometry(first.log.config)
     say("tune: PPF + PI on the plant model")
@@ -150,8 +188,7 @@ def run_pipeline(
     base = ControllerConfig(tau=placeholder, phi=placeholder, fs_hz=geo["fs_hz"], d_m=geo["d_m"],
                             actuator_arm_m=geo["actuator_arm_m"],
                             force_constant_n_per_a=tuple(geo["force_constant_n_per_a"]))
-    tuned = tune(model, base=base)
-    steps = tuple(str(s) for s in getattr(tuned, "steps", ()))
+    tuned_config, steps = tune_with_fallback(model, base, say)
     stab_by_key = {pair_key(s): s for s in groups["stabilized"]}
     runs: list[RunResult] = []
     rng_seed = np.random.SeedSequence(seed)
@@ -168,7 +205,7 @@ def run_pipeline(
             v = validate_prediction(p, stab.log, name=stab.name)
             runs.append(RunResult(f"{ref.name} -> measured controller", p, v))
         say(f"replay: {ref.name} under the tuned controller")
-        p = predict(dist, model, tuned.config, spec=spec, rng=np.random.default_rng(next(seeds)))
+        p = predict(dist, model, tuned_config, spec=spec, rng=np.random.default_rng(next(seeds)))
         runs.append(RunResult(f"{ref.name} -> tuned controller", p, None))
     for stab in groups["stabilized"]:
         # a stabilized run hides the slow sensor noise: reuse the paired reference run's sensor model
@@ -179,6 +216,6 @@ def run_pipeline(
         v = validate_prediction(p, stab.log, name=stab.name)
         runs.append(RunResult(f"{stab.name} (Kalman) -> measured controller", p, v))
         if stab.name not in paired:
-            p = predict(dist, model, tuned.config, spec=spec, rng=np.random.default_rng(next(seeds)))
+            p = predict(dist, model, tuned_config, spec=spec, rng=np.random.default_rng(next(seeds)))
             runs.append(RunResult(f"{stab.name} (Kalman) -> tuned controller", p, None))
-    return PipelineResult(runs, model, label, tuned.config, steps, notes)
+    return PipelineResult(runs, model, label, tuned_config, steps, notes)

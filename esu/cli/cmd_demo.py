@@ -27,5 +27,6 @@ def run(args: argparse.Namespace) -> int:
         progress(f"loading dataset {info.name}")
         logs.append(NamedLog(info.name, datasets.load(info.name)))
     spec = load_spec(args.spec) if args.spec else None
-    result = run_pipeline(logs, spec=spec, seed=args.seed, progress=progress)
+    # the plant of the middle pose (b) of the path; esu validate would identify every run and keep the best fit
+    result = run_pipeline(logs, spec=spec, seed=args.seed, progress=progress, ident_names=["ident_open_pose_b"])
     return finish(result, args, "ESU demo: shipped datasets")
