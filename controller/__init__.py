@@ -18,6 +18,7 @@ from controller.loop import (
     loop_response,
     loop_spec,
     margins,
+    noise_rms_gain,
 )
 from controller.matrices import DOFS, StabilizerMatrices, stabilizer_matrices
 from controller.robustness import (
@@ -91,6 +92,7 @@ __all__ = [
     "loop_response",
     "loop_spec",
     "margins",
+    "noise_rms_gain",
     "ppf_state_space",
     "sensor_matrix",
     "sensor_matrix_inverse",

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.config import ControllerConfig, DofControllerParams
-from controller.loop import LoopSpec, closed_loop_poles, loop_response, loop_spec, margins
+from controller.loop import LoopSpec, closed_loop_poles, loop_response, loop_spec, margins, noise_rms_gain
 from controller.response import PlantLike, plant_response
 
 __all__ = ["Fig4Case", "fig4_cases", "loop_summary"]
@@ -73,7 +73,8 @@ def fig4_cases(
 
 
 def loop_summary(plant: PlantLike, config: ControllerConfig, dof: str = "tau") -> dict:
-    """Margins and resonant closed-loop poles of the implemented and the continuous loop (JSON-ready)."""
+    """Margins, resonant closed-loop poles (implemented and continuous loop) and, for the implemented
+    loop, ``noise_rms_gain`` = error RMS per RMS of white noise on the measured DOF (JSON-ready)."""
     res = {}
     for label, discrete in (("implemented", True), ("continuous", False)):
         spec = loop_spec(plant, config, dof, discrete=discrete)
@@ -81,6 +82,7 @@ def loop_summary(plant: PlantLike, config: ControllerConfig, dof: str = "tau") -
         poles = closed_loop_poles(spec).resonances(0.5, 0.5 * config.fs_hz)
         res[label] = {
             "margins": m,
+            "noise_rms_gain": noise_rms_gain(spec) if discrete else None,
             "poles": [
                 {"f_hz": float(f), "zeta": float(z)} for f, z in sorted(zip(poles.f_hz, poles.zeta))
             ],

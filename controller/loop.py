@@ -43,6 +43,7 @@ __all__ = [
     "margins",
     "closed_loop_poles",
     "default_grid_hz",
+    "noise_rms_gain",
 ]
 
 
@@ -377,3 +378,23 @@ def closed_loop_poles(spec: LoopSpec, *, pade_order: int = 3) -> ClosedLoopPoles
         zeta = np.where(wn > 0, -s.real / wn, 1.0)
     zeta = np.where(np.isfinite(zeta), zeta, 1.0)
     return ClosedLoopPoles(s, z, wn / (2 * math.pi), zeta, stable, A)
+
+
+def noise_rms_gain(spec: LoopSpec, n_grid: int = 200_001) -> float:
+    """Error RMS per RMS of white measurement noise on the DOF: ``||T||_2`` of the sampled loop.
+
+    ``e = T n`` (module docstring); for white noise of standard deviation ``sigma`` per sample,
+    ``std(e) = sigma sqrt((1/pi) int_0^pi |T(e^{j theta})|^2 d theta)`` (Parseval), integrated with
+    Simpson's rule on ``n_grid`` uniform points up to Nyquist. Only for discrete loops. (Each
+    sensor's noise ``sigma_x`` gives ``sigma_x / sqrt(2)`` on tau and ``sqrt(2) sigma_x / d`` on phi.)
+    """
+    import scipy.integrate
+
+    if not spec.discrete:
+        raise AnalysisError("noise_rms_gain needs the sampled loop (fs_hz set): white noise has no continuous H2 here")
+    nyq = spec.fs_hz / 2.0
+    f = np.linspace(0.0, nyq, n_grid)
+    f[0] = 1e-9 * nyq  # the integrator makes L infinite at 0 Hz (T = 1 there)
+    L = loop_evaluator(spec)(f)
+    T2 = np.abs(L / (1.0 + L)) ** 2
+    return float(math.sqrt(scipy.integrate.simpson(T2, x=f) / nyq))

@@ -197,3 +197,17 @@ def test_plain_state_space_plant_gives_the_same_analysis():
         assert b.modulus_margin == pytest.approx(a.modulus_margin, rel=1e-9)
         assert b.phase_margin_deg == pytest.approx(a.phase_margin_deg, rel=1e-9)
         assert b.stable == a.stable
+
+
+def test_noise_rms_gain_equals_h2_norm_from_lyapunov():
+    import scipy.linalg
+
+    from controller import noise_rms_gain
+
+    p = _params(0.7, 5.0)
+    spec = LoopSpec(NOMINAL, p, fs_hz=5000.0, delay_samples=1)
+    L, _, _ = _control_loop(NOMINAL, p, 5000.0, 1)
+    T = control.ss(control.feedback(control.ss(L), 1))  # e = T n
+    W = scipy.linalg.solve_discrete_lyapunov(T.A, T.B @ T.B.T)
+    h2 = math.sqrt(float((T.C @ W @ T.C.T + T.D @ T.D.T)[0, 0]))
+    assert noise_rms_gain(spec) == pytest.approx(h2, rel=1e-4)

@@ -78,6 +78,12 @@ def run(args: argparse.Namespace) -> int:
                   f"{m.phase_crossover_hz:.1f} Hz, PM {m.phase_margin_deg:.1f} deg at {m.gain_crossover_hz:.1f} Hz, "
                   f"MM {m.modulus_margin:.3f} at {m.modulus_margin_hz:.1f} Hz")
             print("    poles: " + ", ".join(f"{p['f_hz']:.1f} Hz (zeta {p['zeta']:.3f})" for p in d[label]["poles"]))
+            if d[label]["noise_rms_gain"] is not None:
+                g = d[label]["noise_rms_gain"]
+                per_sensor = (2**-0.5) if dof == "tau" else (2**0.5 / config.d_m)
+                unit, scale = ("um", 1e6) if dof == "tau" else ("urad", 1e6)
+                print(f"    white sensor noise -> error: {g:.3f} x noise RMS on {dof} "
+                      f"(10 um per sensor -> {g * per_sensor * 10e-6 * scale:.2f} {unit} RMS)")
         print(f"{dof} Fig. 4 cases (design loop / implemented loop):")
         for c in d["fig4_cases"]:
             print(f"    {c['name']:<18} {'stable' if c['stable_design'] else 'UNSTABLE':>8} / "
