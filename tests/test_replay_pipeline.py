@@ -15,13 +15,18 @@ SEED = 7
 
 @pytest.fixture(scope="module")
 def sim_logs(tmp_path_factory) -> dict[str, Path]:
-    """Simulated identification, reference and stabilized runs (same truth parameters: same seed)."""
+    """Identification, reference and stabilized simulator runs: the shipped datasets when present,
+    else simulated here (same seed, so the same truth parameters)."""
     datasets = pytest.importorskip("datasets")
+    names = ("ident_open_pose_b", "horizontal_1mps_reference", "horizontal_1mps_stabilized")
+    try:
+        paths = {n: Path(datasets.path(n)) for n in names}
+        if all(p.is_file() for p in paths.values()):
+            return paths
+    except Exception:  # noqa: BLE001 - no shipped data: simulate
+        pass
     out = tmp_path_factory.mktemp("sim")
-    paths = {}
-    for name in ("ident_open_pose_b", "horizontal_1mps_reference", "horizontal_1mps_stabilized"):
-        paths[name] = datasets.simulate(name, SEED).write(out / f"{name}.mcap")
-    return paths
+    return {n: datasets.simulate(n, SEED).write(out / f"{n}.mcap") for n in names}
 
 
 @pytest.fixture(scope="module")
