@@ -14,6 +14,8 @@ __all__ = ["frame_to_records", "frame_columns"]
 
 _NS_PER_S = 1_000_000_000
 _OP_MESSAGE = 0x05
+_PRIMITIVE_DTYPES = {"float64": np.dtype("<f8"), "uint64": np.dtype("<u8"), "uint8": np.dtype("u1"),
+                     "int64": np.dtype("<i8"), "uint32": np.dtype("<u4"), "int32": np.dtype("<i4")}
 _MAX_NS = (2**31 - 1) * _NS_PER_S  # builtin_interfaces/Time.sec is int32
 
 
@@ -41,16 +43,24 @@ def _integer_column(name: str, values: np.ndarray, topic: str) -> np.ndarray:
     return values
 
 
-def frame_to_records(schema: MessageSchema, frame: Any) -> tuple[np.ndarray, np.ndarray]:
+def frame_to_records(
+    schema: MessageSchema, frame: Any, channel_id: int = 0, sequence_start: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Validate ``frame`` against ``schema`` and lay every row out as an MCAP Message record.
+
+    Parameters
+    ----------
+    channel_id : int
+        MCAP channel id written into every record.
+    sequence_start : int
+        Sequence number of the first row (then +1 per row, modulo 2**32).
 
     Returns
     -------
     log_time : ndarray of int64, shape (n,)
         ``log_time_ns`` [ns].
     records : ndarray of ``schema.record_dtype``, shape (n,)
-        Complete Message records (CDR data included); ``channel_id`` and ``sequence`` are 0,
-        the writer sets them.
+        Complete Message records (CDR data included).
     """
     cols = dict(frame_columns(frame))
     cols.pop("t", None)
@@ -94,26 +104,62 @@ def frame_to_records(schema: MessageSchema, frame: Any) -> tuple[np.ndarray, np.
     if n and max(int(log_time.max()), int(stamp.max())) > _MAX_NS:
         raise LogFrameError(f"{topic}: times must be below 2**31 s (int32 seconds of builtin_interfaces/Time)")
 
-    # one MCAP Message record per row (opcode .. publish_time, CDR header, payload)
-    out = np.zeros(n, dtype=schema.record_dtype)
-    out["opcode"] = _OP_MESSAGE
-    out["length"] = schema.record_length_field
-    out["log_time"] = log_time
-    out["publish_time"] = log_time  # publish_time == log_time (DESIGN.md section 3)
-    out["cdr_header"] = int.from_bytes(CDR_HEADER, "little")
-    out["sec"] = stamp // _NS_PER_S
-    out["nanosec"] = stamp % _NS_PER_S
+    # validate every column before building anything
+    values: list[tuple[str, np.ndarray]] = []
     for f in schema.fields:
-        if f.count == 1:
-            v = arrays[f.name]
-            if f.ros_type == "float64":
-                out[f.name] = v.astype(np.float64, copy=False)
-            else:
+        base = _PRIMITIVE_DTYPES[f.ros_type]
+        for c in f.columns:
+            v = arrays[c]
+            if f.ros_type != "float64":
                 if f.name == "mode" and n:
                     bad = np.setdiff1d(np.unique(v), [m.value for m in Mode])
                     if bad.size:
                         Mode.parse(int(bad[0]))  # raises with the list of valid modes
-                out[f.name] = _integer_column(f.name, v, topic)
-        else:
-            out[f.name] = np.stack([arrays[c].astype(np.float64, copy=False) for c in f.columns], axis=1)
+                v = _integer_column(c, v, topic)
+            values.append((c, v.astype(base, copy=False)))
+
+    # one MCAP Message record per row (opcode .. publish_time, CDR header, payload), laid out
+    # as bytes: a constant template row, then runs of same-type fields copied as byte blocks
+    # (a 2-D byte copy is several times faster than unaligned structured-field assignment)
+    out = np.empty(n, dtype=schema.record_dtype)
+    ob = out.view(np.uint8).reshape(n, schema.record_dtype.itemsize)
+    ob[:] = _template(schema, channel_id)
+    rec = schema.record_dtype
+    _put(ob, rec.fields["sequence"][1],
+         ((np.arange(n, dtype=np.uint64) + np.uint64(sequence_start)) & np.uint64(0xFFFFFFFF)).astype("<u4")[:, None])
+    _put(ob, rec.fields["log_time"][1], np.stack([log_time, log_time], axis=1).astype("<u8"))  # publish == log
+    _put(ob, rec.fields["sec"][1], np.stack([stamp // _NS_PER_S, stamp % _NS_PER_S], axis=1).astype("<u4"))
+    k = 0
+    while k < len(values):  # runs of consecutive columns of one dtype -> one block copy each
+        j = k
+        dt = values[k][1].dtype
+        while j + 1 < len(values) and values[j + 1][1].dtype == dt:
+            j += 1
+        _put(ob, _column_offset(rec, values[k][0]), np.stack([v for _, v in values[k:j + 1]], axis=1))
+        k = j + 1
     return log_time, out
+
+
+def _column_offset(rec: np.dtype, column: str) -> int:
+    """Byte offset of a DataFrame column (``q_3`` is element 3 of field ``q``) in a record."""
+    if column in rec.names:
+        return rec.fields[column][1]
+    name, _, k = column.rpartition("_")
+    base, off = rec.fields[name][0], rec.fields[name][1]
+    return off + int(k) * base.base.itemsize
+
+
+def _put(ob: np.ndarray, offset: int, block: np.ndarray) -> None:
+    """Copy ``block`` (n, k) into bytes ``[offset, offset + k * itemsize)`` of every record row."""
+    b = np.ascontiguousarray(block)
+    ob[:, offset:offset + b.shape[1] * b.itemsize] = b.view(np.uint8).reshape(b.shape[0], -1)
+
+
+def _template(schema: MessageSchema, channel_id: int) -> np.ndarray:
+    """One record row with the constant bytes: opcode, length, channel id, CDR header."""
+    t = np.zeros(1, dtype=schema.record_dtype)
+    t["opcode"] = _OP_MESSAGE
+    t["length"] = schema.record_length_field
+    t["channel_id"] = channel_id
+    t["cdr_header"] = int.from_bytes(CDR_HEADER, "little")
+    return t.view(np.uint8)

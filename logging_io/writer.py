@@ -171,14 +171,15 @@ class LogWriter:
                 f"LogWriter for {self.path} is not open; use it as a context manager "
                 "(`with LogWriter(...) as w:`) or call open() first."
             )
-        log_time, recs = frame_to_records(schema, frame)
+        # validate and lay out before registering, so a refused frame leaves no trace in the file
+        cid = self._channels.get(schema.topic, len(self._channels) + 1)  # ids are handed out 1, 2, ...
+        seq0 = self._sequence.get(schema.topic, 0)
+        log_time, recs = frame_to_records(schema, frame, channel_id=cid, sequence_start=seq0)
         n = log_time.shape[0]
         if n == 0:
             return
-        cid = self._channel(schema)
-        recs["channel_id"] = cid
-        seq0 = self._sequence[schema.topic]
-        recs["sequence"] = (np.arange(seq0, seq0 + n, dtype=np.uint64) & 0xFFFFFFFF).astype(np.uint32)
+        if self._channel(schema) != cid:  # pragma: no cover - guards the id prediction above
+            raise AssertionError("channel id mismatch")
         self._sequence[schema.topic] = seq0 + n
         # order key: running maximum of log time, so a channel's own order is kept while
         # channels interleave by time (non-monotonic stamps stay visible to the checks)
@@ -234,11 +235,12 @@ class LogWriter:
         index: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
         for j in np.unique(part[sel]).tolist():
             mine = part[sel] == j
-            recs = self._pending[j][1][row[sel][mine]]
+            pending = self._pending[j][1]
+            # opaque (void) records make gather and scatter a plain memcpy per row
+            void = np.dtype(f"V{pending.dtype.itemsize}")
+            recs = pending.view(void)[row[sel][mine]].view(pending.dtype)
             off = offsets[mine]
-            # overlapping one-byte-stride view: element i is a record starting at byte i; opaque
-            # (void) records make the scatter a plain memcpy per row
-            void = np.dtype(f"V{recs.dtype.itemsize}")
+            # overlapping one-byte-stride view: element i is a record starting at byte i
             view = np.ndarray(shape=(total - void.itemsize + 1,), dtype=void, buffer=buf, strides=(1,))
             view[off.astype(np.intp)] = recs.view(void)
             index.setdefault(int(recs["channel_id"][0]), []).append((recs["log_time"], off))
