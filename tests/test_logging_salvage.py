@@ -194,3 +194,28 @@ def test_absurd_uncompressed_size_refused_before_allocation(tmp_path, original):
     with pytest.warns(LogSalvageWarning, match="does not match the chunk index"):
         log2 = read_log(p2)
     assert len(log2.stabilizer) == sum(c[2] for c in chunks) - n_stab
+
+
+def test_crashed_writer_loses_at_most_about_a_second(tmp_path):
+    """The file of a writer that never closed (a crash) holds everything older than ~1 s."""
+    frames = synthetic_frames(4.0, np.random.default_rng(11), truth=True)
+    p = tmp_path / "crash.mcap"
+    w = LogWriter(p, CONFIG).open()
+    for k in range(40):  # 0.1 s blocks, as a recorder
+        lo, hi = k * 100_000_000, (k + 1) * 100_000_000
+        for topic, write in (("/esu/stabilizer", w.write_stabilizer), ("/esu/truth", w.write_truth),
+                             ("/robot/state", w.write_robot_state)):
+            fr = frames[topic]
+            sel = (fr["log_time_ns"] >= lo) & (fr["log_time_ns"] < hi)
+            write({c: v[sel] for c, v in fr.items()})
+    snapshot = tmp_path / "snapshot.mcap"
+    snapshot.write_bytes(p.read_bytes())  # what is on disk at the moment of the crash
+    with pytest.warns(LogSalvageWarning, match="truncated"):
+        log = read_log(snapshot)
+    newest = frames[TOPIC_STABILIZER]["log_time_ns"][-1] * 1e-9
+    for topic in ("/esu/stabilizer", "/esu/truth", "/robot/state"):
+        df = log.topics[topic]
+        assert newest - df["t"].iloc[-1] <= 1.0 + 0.1 + 1e-9, topic  # flush interval + one block
+        np.testing.assert_array_equal(df["log_time_ns"].to_numpy(), frames[topic]["log_time_ns"][: len(df)])
+    w.close()
+    assert len(read_log(p).stabilizer) == 20000
