@@ -65,7 +65,7 @@ def _fz(lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plant_model_from_linear(lin: LinearModel, current_time_constant_s: float, *, f_max_hz: float = 100.0,
-                            min_effect: float = 0.01, source: str = "simulator truth") -> PlantModel:
+                            min_effect: float = 0.003, source: str = "simulator truth") -> PlantModel:
     """The :class:`sysid.PlantModel` of both DOF from the full linear model ``lin``."""
     dofs = {}
     for dof in ("tau", "phi"):

@@ -197,7 +197,7 @@ def test_truth_plant_model_matches_full_linear_model_and_closed_forms():
     lin = ph.linearize(eq, p, RIG.force_constant_n_per_a)
     model = plant_model_from_linear(lin, truth.current_time_constant_s)
     err = plant_fit_error(model, lin)
-    assert err.tau < 0.01 and err.phi < 0.01  # stated: < 1 % in 1-100 Hz
+    assert err.tau < 0.005 and err.phi < 0.005  # stated: < 0.5 % in 1-100 Hz
     # static gain: the actuator force is internal, so tau/u_tau = 1/k_s (times the force-constant
     # mismatch); only the gravity stiffness of the ~1 mrad sagged, tilted pose perturbs it (~1e-5)
     kf = np.mean(truth.force_constant_n_per_a) / RIG.force_constant_n_per_a
@@ -237,3 +237,16 @@ def test_payload_lowers_the_first_mode_to_9_hz_at_full_reach():
     p = ph.pack_params(TRUTH, RigConfig(payload_kg=5.0), blocked=True)
     eq = ph.equilibrium(q_far, p)
     assert np.max(np.abs(eq.x[5:8] - q_far)) < 1e-5  # motors on target: the robot does not see its sag
+
+
+@pytest.mark.parametrize("seed", [0, 3, 8])
+def test_truth_plant_fit_error_is_below_half_a_percent_across_draws_and_poses(seed):
+    truth = TruthParams.draw(np.random.default_rng(seed))
+    for x_w in (0.5, 0.78, 0.9, 1.0):
+        lin = ph.linear_model_at(float(x_w), truth)
+        model = plant_model_from_linear(lin, truth.current_time_constant_s)
+        err = plant_fit_error(model, lin)
+        assert max(err.tau, err.phi) < 0.005, (x_w, err)
+        # collocated: poles and zeros of the tau channel interlace below the platform mode
+        pairs = [r for r in model.tau.robot_pairs if r.pole_f_hz < model.tau.platform.f_hz]
+        assert all(r.pole_f_hz < r.zero_f_hz for r in pairs)

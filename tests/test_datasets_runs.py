@@ -61,7 +61,7 @@ def test_log_metadata_carries_config_and_truth(logs):
         for pair in keys["robot_pairs"]:
             assert set(pair) == {"pole_f_hz", "pole_zeta", "zero_f_hz", "zero_zeta"}
         assert keys["platform"]["f_hz"] == model.dof(dof).platform.f_hz
-    assert truth["plant_fit"]["tau_max_rel_error"] < 0.01
+    assert truth["plant_fit"]["tau_max_rel_error"] < 0.005 and truth["plant_fit"]["phi_max_rel_error"] < 0.005
     assert truth["params"] == datasets.TruthParams.draw(
         np.random.default_rng(np.random.SeedSequence(TRUTH_SEED).spawn(3)[0])).to_dict()
 
