@@ -306,6 +306,9 @@ def read_log(
             ref: ChunkRef = item
             if ref.message_index is not None and (ref.end_time < lo or ref.start_time >= hi):
                 continue
+            if (ref.message_index and all(c in plan.channels for c in ref.message_index)
+                    and not any(channels.kind(c) for c in ref.message_index)):
+                continue  # no wanted channel in this chunk: do not even decompress it
             try:
                 buf = decompress(ref, read_chunk_data(f, ref), max_chunk_bytes)
                 decoder.chunk(buf, ref)
