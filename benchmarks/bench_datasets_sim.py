@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import scipy.integrate
+from numba import njit
 
 from datasets import _kernel as K
 from datasets import physics as ph
@@ -20,6 +21,20 @@ from datasets import simulate
 from datasets.kinematics import pose_q
 from datasets.params import RigConfig, TruthParams
 from datasets.simulator import nominal_controller
+
+
+@njit(cache=True)
+def _semi_implicit_euler(x, u, p, h, n):
+    """Symplectic (semi-implicit) Euler: v += h a(q, v); q += h v -- the usual cheap alternative."""
+    dx = np.zeros(K.NX)
+    for _ in range(n):
+        K.accel(x, u, p, dx)
+        for i in range(8, 16):
+            x[i] += h * dx[i]
+        for i in range(8):
+            x[i] += h * x[8 + i]
+        for i in range(16, 18):
+            x[i] += h * dx[i]
 
 
 def main() -> None:
@@ -49,6 +64,14 @@ def main() -> None:
         return dx.copy()
 
     rows = [("datasets RK4 @ 20 kHz (numba)", t_rk4, x_rk4)]
+    for mult in (1, 4):
+        h = 1 / (fs * rig.substeps * mult)
+        x = x0.copy()
+        _semi_implicit_euler(x, eq.u, p, h, 1)
+        x = x0.copy()
+        t = time.perf_counter()
+        _semi_implicit_euler(x, eq.u, p, h, n * rig.substeps * mult)
+        rows.append((f"semi-implicit Euler @ {20 * mult} kHz (numba)", time.perf_counter() - t, x))
     for method in ("RK45", "DOP853", "LSODA"):
         t = time.perf_counter()
         sol = scipy.integrate.solve_ivp(f, (0, span), x0, method=method, rtol=1e-9, atol=1e-12)
