@@ -339,7 +339,7 @@ class DofIdentifier:
                         fits[k] = fit
         for k in sorted(candidates, reverse=True):
             if (k in fits and k - 1 in candidates and fits[k].model.robot_pairs
-                    and (k - 1 not in fits or fits[k - 1].reduced_chi2 > 1.5 or _insignificant_pair(fits[k].model))):
+                    and (k - 1 not in fits or fits[k - 1].reduced_chi2 > 1.5 or fits[k].cancelling_zeros())):
                 for init in _shrunk(fits[k].model):
                     fit = ml_fit(frf, init, fit_delay=self.fit_delay)
                     if k - 1 not in fits or fit.chi2 < fits[k - 1].chi2 * (1 - 1e-9):
@@ -357,7 +357,7 @@ class DofIdentifier:
         bic = {k: f.bic(frf.f_hz.size) for k, f in fits.items()}
         chosen = min(bic, key=bic.get)
         # a pair whose pole and zero coincide within 3 sigma is not supported by the data
-        while chosen > 0 and _insignificant_pair(fits[chosen].model) and (chosen - 1) in fits:
+        while chosen > 0 and fits[chosen].cancelling_zeros() and (chosen - 1) in fits:
             notes.append(f"{chosen} pair(s): a pole-zero pair cancels within 3 sigma; dropped")
             chosen -= 1
         model = fits[chosen].model
@@ -436,9 +436,3 @@ def _subset(frf: Frf, mask: np.ndarray) -> Frf:
                    u_power=frf.u_power[mask])
 
 
-def _insignificant_pair(model: DofModel) -> bool:
-    for p in model.robot_pairs:
-        sd = math.hypot(p.pole_f_hz_std, p.zero_f_hz_std)
-        if math.isfinite(sd) and abs(p.pole_f_hz - p.zero_f_hz) < 3 * sd:
-            return True
-    return False

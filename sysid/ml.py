@@ -68,6 +68,30 @@ class MlFit:
         """``chi2 / dof`` (about 1 when the model explains the data down to its noise)."""
         return self.chi2 / max(self.dof, 1)
 
+    def cancelling_zeros(self, n_sigma: float = 3.0) -> list[int]:
+        """Indices of robot pairs whose zero coincides with some pole within ``n_sigma``.
+
+        The test is on ``ln f_zero - ln f_pole`` and ``ln z_zero - ln z_pole`` with their joint
+        covariance (pole and zero estimates of a close pair are strongly correlated, so the
+        difference is much better determined than either alone); a pair cancels when both
+        differences are below ``n_sigma`` of their standard deviations.
+        """
+        th, C = self.theta, np.nan_to_num(self.cov)
+        poles = [1] + [3 + 4 * k for k in range(self.n_pairs)]
+        out = []
+        for k in range(self.n_pairs):
+            z = 5 + 4 * k
+            for p in poles:
+                close = True
+                for a, b in ((z, p), (z + 1, p + 1)):
+                    var = C[a, a] + C[b, b] - 2.0 * C[a, b]
+                    if abs(th[a] - th[b]) > n_sigma * math.sqrt(max(var, 0.0)):
+                        close = False
+                if close:
+                    out.append(k)
+                    break
+        return out
+
     def bic(self, n_lines: int) -> float:
         """Bayesian information criterion ``chi2 + p ln(2 n_lines)``."""
         return self.chi2 + self.theta.size * math.log(2 * n_lines)

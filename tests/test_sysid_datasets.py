@@ -1,0 +1,82 @@
+"""Identification of the shipped simulator datasets against their exact linearized truth.
+
+Truth: ``log.truth["plant_model"]`` (the simulator's linearization at the pose). Robot pairs whose
+pole and zero lie within 0.3 % of each other (e.g. the other DOF's platform mode, coupled in
+at 1e-4 relative separation) shape the FRF by less than the noise and are not identifiable from
+any data; only the "observable" pairs (separation > 0.3 %) are compared.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from sysid import PlantModel
+from sysid.plant_id import identify_log
+
+datasets = pytest.importorskip("datasets")
+
+OBSERVABLE = 3e-3
+
+
+def _load(name):
+    try:
+        return datasets.load(name)
+    except Exception as exc:  # noqa: BLE001 - datasets not built in this checkout
+        pytest.skip(f"dataset {name} unavailable: {exc}")
+
+
+def observable_pairs(dof_model):
+    return [p for p in dof_model.robot_pairs if abs(p.pole_f_hz / p.zero_f_hz - 1) > OBSERVABLE]
+
+
+def check(model: PlantModel, truth: PlantModel, tol_f: float, tol_zeta: float, tol_pair: float) -> list[str]:
+    bad = []
+    for dof in ("tau", "phi"):
+        m, t = model.dof(dof), truth.dof(dof)
+        ef = abs(m.platform.f_hz / t.platform.f_hz - 1)
+        ez = abs(m.platform.zeta / t.platform.zeta - 1)
+        if ef > tol_f:
+            bad.append(f"{dof} platform f error {ef:.2e}")
+        if ez > tol_zeta:
+            bad.append(f"{dof} platform zeta error {ez:.2e}")
+        for q in observable_pairs(t):
+            if not m.robot_pairs:
+                bad.append(f"{dof} pair at {q.pole_f_hz:.2f} Hz not found")
+                continue
+            p = min(m.robot_pairs, key=lambda r: abs(r.pole_f_hz - q.pole_f_hz))
+            ep, ez_ = abs(p.pole_f_hz / q.pole_f_hz - 1), abs(p.zero_f_hz / q.zero_f_hz - 1)
+            if ep > tol_pair or ez_ > tol_pair:
+                bad.append(f"{dof} pair {q.pole_f_hz:.2f}/{q.zero_f_hz:.2f} Hz errors {ep:.2e}/{ez_:.2e}")
+    return bad
+
+
+@pytest.mark.parametrize("name", ["ident_open_pose_a", "ident_open_pose_b", "ident_open_pose_c"])
+def test_open_loop_datasets_meet_the_targets(name):
+    log = _load(name)
+    truth = PlantModel.from_dict(log.truth["plant_model"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pid = identify_log(log, name=name)
+    bad = check(pid.model_, truth, 1e-3, 0.10, 0.01)
+    assert not bad, bad
+    # the number of pairs found equals the number of observable truth pairs
+    for dof in ("tau", "phi"):
+        assert len(pid.model_.dof(dof).robot_pairs) == len(observable_pairs(truth.dof(dof))), \
+            pid.dof_[dof].order_reason_
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known gap: on ident_closed_loop (3 periods, 2 N peak excitation, the controller's current 3.5x the "
+    "excitation) the platform frequency is off by 1.4 % (target 0.2 %) and no robot pair is resolved; "
+    "the closed-loop FRF itself scatters 10-50 % around the modes"))
+def test_closed_loop_dataset_meets_twice_the_targets():
+    log = _load("ident_closed_loop")
+    truth = PlantModel.from_dict(log.truth["plant_model"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pid = identify_log(log, name="ident_closed_loop")
+    assert pid.closed_loop_
+    bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
+    assert not bad, bad
