@@ -248,4 +248,7 @@ class RigConfig:
     def from_dict(cls, d: Mapping[str, Any]) -> "RigConfig":
         _check_version(d, "RigConfig")
         names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names - {"schema", "schema_version"}
+        if unknown:
+            raise DatasetError(f"unknown rig setting(s) {sorted(unknown)}; expected a subset of {sorted(names)}")
         return cls(**{k: v for k, v in d.items() if k in names})

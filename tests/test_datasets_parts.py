@@ -114,3 +114,17 @@ def test_push_profile():
     F = push_force(t, 40.0)
     assert F[t < 4.0].max() == 0 and F[(t > 4.05) & (t < 6.0)].min() == pytest.approx(40.0)
     assert F[t > 6.03].max() == pytest.approx(0.0, abs=1e-12)
+
+
+def test_rig_config_round_trip_and_unknown_keys(tmp_path):
+    from datasets.registry import read_manifest
+
+    rig = RigConfig(payload_kg=2.0)
+    assert RigConfig.from_dict(rig.to_dict()) == rig
+    with pytest.raises(DatasetError, match="unknown rig setting"):
+        RigConfig.from_dict({**rig.to_dict(), "sample_rate": 1.0})
+    with pytest.raises(DatasetError, match="not found"):
+        read_manifest(tmp_path / "manifest.json")
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(DatasetError, match="not valid JSON"):
+        read_manifest(tmp_path / "bad.json")
