@@ -101,6 +101,7 @@ def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
     f.seek(max(size - 8, 0))
     if size < 16 + 9 + 20 or f.read(8) != _MAGIC:
         return None  # no closing magic: truncated (a crashed writer), walk it linearly
+    _check_summary_crc(f, size)
     f.seek(0)
     reader = SeekingReader(f, validate_crcs=False)
     summary = reader.get_summary()
@@ -144,6 +145,29 @@ def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
     if header is not None:
         plan.profile, plan.library = header.profile, header.library
     return plan
+
+
+def _check_summary_crc(f: BinaryIO, size: int) -> None:
+    """Raise ``ValueError`` when the footer's summary CRC does not match the summary bytes.
+
+    The CRC covers the summary section and the footer up to its CRC field; 0 means "not set".
+    """
+    import zlib
+
+    footer_at = size - 8 - 29
+    f.seek(footer_at)
+    raw = f.read(29)
+    opcode, _length, summary_start, _offset_start, crc = struct.unpack("<BQQQI", raw)
+    if opcode != 0x02:
+        raise ValueError(f"no footer record at byte {footer_at}")
+    if crc == 0 or summary_start == 0:
+        return
+    if not 8 <= summary_start <= footer_at:
+        raise ValueError(f"footer points at a summary at byte {summary_start}, outside the file")
+    f.seek(summary_start)
+    data = f.read(footer_at + 25 - summary_start)
+    if zlib.crc32(data) != crc:
+        raise ValueError("summary CRC mismatch")
 
 
 def _chunk_crc(f: BinaryIO, ci: Any) -> int:

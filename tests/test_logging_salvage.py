@@ -219,3 +219,22 @@ def test_crashed_writer_loses_at_most_about_a_second(tmp_path):
         np.testing.assert_array_equal(df["log_time_ns"].to_numpy(), frames[topic]["log_time_ns"][: len(df)])
     w.close()
     assert len(read_log(p).stabilizer) == 20000
+
+
+def test_damaged_summary_is_detected_by_its_crc_and_read_linearly(tmp_path, original):
+    from mcap.reader import make_reader
+
+    data, frames, chunks = original
+    with open(tmp_path / "x.mcap", "wb") as f:
+        f.write(data)
+    with open(tmp_path / "x.mcap", "rb") as f:
+        summary_start = struct.unpack_from("<Q", data, len(data) - 8 - 29 + 9)[0]
+        assert make_reader(f).get_summary() is not None
+    bad = bytearray(data)
+    bad[summary_start + (len(data) - summary_start) // 2] ^= 0x04  # somewhere in the chunk indexes
+    p = tmp_path / "summary.mcap"
+    p.write_bytes(bytes(bad))
+    with pytest.warns(LogSalvageWarning, match="summary unreadable .*CRC mismatch"):
+        log = read_log(p)
+    np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), frames[TOPIC_STABILIZER]["counter"])
+    assert [f.severity for f in log.checks.of_kind("salvage")] == ["warning"]  # no data lost
