@@ -169,3 +169,11 @@ def test_v73_reads_only_the_mapped_signals_data(tmp_path):
     assert part.signals["Model Root/Diag/temperature"].values is None
     v5 = read_dspace_mat(write_dspace_mat_v5(tmp_path / "eager.mat", dspace_measurement(s)))
     assert v5.loader is None and all(sig.values is not None for sig in v5.signals.values())
+
+
+def test_truncated_v73_header_says_so(tmp_path):
+    full = write_dspace_mat_v73(tmp_path / "full.mat", dspace_measurement(stabilizer_truth(n=5)))
+    cut = tmp_path / "cut.mat"
+    cut.write_bytes(full.read_bytes()[:300])
+    with pytest.raises(UnknownFormatError, match="MATLAB 7.3 header but no HDF5 data"):
+        import_file(cut, options=ImportOptions(mode="off"))

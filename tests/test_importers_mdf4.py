@@ -64,17 +64,21 @@ def test_duplicate_channel_names_are_keyed_by_group(tmp_path):
         import_file(path, mapping={"x_l": "x_l@1", "x_r": "x_r@0"}, options=ImportOptions(mode="off"))
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+@pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")
 def test_not_an_mdf_file(tmp_path):
+    """A broken file is a clear error; asammdf's half-built object is released quietly, hook restored."""
     import gc
+    import sys
 
     from logging_io.importers import UnknownFormatError
 
+    hook = sys.unraisablehook
     bad = tmp_path / "bad.mf4"
     bad.write_bytes(b"MDF     4.10    " + b"\x00" * 20)
     with pytest.raises(UnknownFormatError, match="asammdf cannot read"):
         read_mdf4(bad)
-    gc.collect()  # asammdf's half-built MDF4 object complains in __del__; let it do so here
+    gc.collect()
+    assert sys.unraisablehook is hook
 
 
 def test_reading_is_lazy_only_mapped_signals_are_loaded(tmp_path):

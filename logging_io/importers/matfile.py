@@ -36,6 +36,11 @@ def mat_version(path: str | Path) -> str:
         raise SourceFileError(f"cannot read {str(path)!r}: {exc}; check the path") from exc
     if head[512:520] == _HDF5_SIGNATURE or head[:8] == _HDF5_SIGNATURE:
         return "7.3"
+    if head.startswith(b"MATLAB 7.3"):
+        raise UnknownFormatError(
+            f"{p.name!r} has a MATLAB 7.3 header but no HDF5 data after it ({len(head)} bytes read); the "
+            f"file is truncated. Copy or export it again"
+        )
     if head[:6] == b"MATLAB" and len(head) >= 128:
         return "5"
     raise UnknownFormatError(

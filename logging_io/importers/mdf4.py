@@ -12,6 +12,8 @@ of channels costs only what is imported.
 
 from __future__ import annotations
 
+import gc
+import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -27,14 +29,34 @@ FORMAT = "mdf4"
 
 
 def _open(p: Path) -> Any:
+    """``asammdf.MDF(p)``; a file asammdf cannot open is an :class:`UnknownFormatError`.
+
+    When asammdf's constructor fails it leaves a half-built object whose ``__del__`` raises.
+    That object is released here, with its (harmless) ``__del__`` error silenced, rather than at
+    an arbitrary later moment: run from inside another function that is compiling code, such a
+    late ``__del__`` error was seen to upset CPython 3.11's parser state.
+    """
     try:
         from asammdf import MDF
     except ImportError as exc:  # pragma: no cover - exercised where asammdf is absent
         raise missing_extra("asammdf", "mdf", "reading an ASAM MDF4 file") from exc
+    previous_hook = sys.unraisablehook
+
+    def hook(unraisable: Any) -> None:
+        if getattr(unraisable.object, "__qualname__", "").startswith("MDF"):
+            return  # the half-built MDF object's __del__
+        previous_hook(unraisable)
+
+    sys.unraisablehook = hook
     try:
-        return MDF(str(p))
-    except Exception as exc:  # noqa: BLE001 - asammdf raises many types on foreign or broken files
-        raise UnknownFormatError(f"asammdf cannot read {p.name!r} as MDF: {type(exc).__name__}: {exc}") from exc
+        try:
+            return MDF(str(p))
+        except Exception as exc:  # noqa: BLE001 - asammdf raises many types on foreign or broken files
+            message = f"asammdf cannot read {p.name!r} as MDF: {type(exc).__name__}: {exc}"
+        gc.collect()
+    finally:
+        sys.unraisablehook = previous_hook
+    raise UnknownFormatError(f"{message}. Check the file is a complete MDF 4 recording")
 
 
 def _unit(channel: Any) -> str | None:
