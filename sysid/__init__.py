@@ -3,7 +3,7 @@
 Works on numpy arrays and pandas DataFrames handed over by its caller; never reads files.
 """
 
-from sysid.closed_loop import frf_indirect, frf_two_stage
+from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.coordinates import currents_to_dof_forces, dof_forces_to_currents, sensors_to_dof
 from sysid.errors import ModelError, SysidError, SysidWarning
 from sysid.excitation import Excitation, log_chirp, multisine, prbs, scale_to_limits
@@ -24,6 +24,7 @@ from sysid.plant_id import PlantIdentifier, dof_signals, identify_log, summary
 from sysid.rational import RationalFit, sk_fit
 from sysid.stabilization import StabilizationDiagram, stabilization_diagram
 from sysid.validation import Validation, simulate_dof, validate
+from sysid.windows import WindowResult, identify_windows, track_table
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -44,15 +45,18 @@ __all__ = [
     "SysidError",
     "SysidWarning",
     "Validation",
+    "WindowResult",
     "currents_to_dof_forces",
     "dof_forces_to_currents",
     "dof_signals",
     "frf_indirect",
+    "frf_indirect_periodic",
     "frf_periodic",
     "frf_two_stage",
     "frf_welch",
     "frf_welch_matrix",
     "identify_log",
+    "identify_windows",
     "log_chirp",
     "ml_fit",
     "multisine",
@@ -63,6 +67,7 @@ __all__ = [
     "sk_fit",
     "stabilization_diagram",
     "summary",
+    "track_table",
     "two_mass_dof",
     "validate",
 ]
