@@ -13,7 +13,10 @@ Per DOF, on the loop as implemented (discrete at ``fs_hz``, ZOH plant, computati
    (halving it) that keeps the loop stable with the stated margins; it removes the static
    offset ``1 - G(0)`` that the PPF adds.
 
-Refuses with :class:`TuningError` and the reason when a step cannot meet its constraint.
+If a step cannot meet its constraint (damping target, margins: GM, PM, modulus margin) the
+procedure is repeated with the target resonance lowered by ``target_step_hz`` down to
+``min_target_resonance_hz`` (set it equal to the target for the paper's fixed 120 Hz); the
+steps record it. Refuses with :class:`TuningError` and the reason at every target when none works.
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ class TuningOptions:
     min_gain_margin_db: float = 2.0
     min_phase_margin_deg: float = 10.0
     min_modulus_margin: float = 0.15
+    min_target_resonance_hz: float = 60.0
+    target_step_hz: float = 10.0
     ppf_ratio_grid: int = 48
     margin_grid: int = 4000
 
@@ -56,6 +61,11 @@ class TuningOptions:
             v = getattr(self, n)
             if not (math.isfinite(v) and v > 0):
                 raise TuningError(f"tuning option {n} must be a finite positive number; found {v!r}")
+        if self.target_step_hz <= 0 or not math.isfinite(self.min_target_resonance_hz):
+            raise TuningError(
+                f"target_step_hz must be > 0 and min_target_resonance_hz finite; found {self.target_step_hz}, "
+                f"{self.min_target_resonance_hz}"
+            )
         if self.target_damping >= 1:
             raise TuningError(f"target_damping must be < 1; found {self.target_damping}")
 
@@ -127,7 +137,42 @@ def tune_dof(
     delay_samples: int = 1,
     method: str = "tustin",
 ) -> DofTuning:
-    """Tune one DOF (see the module docstring); raises :class:`TuningError` with the reason."""
+    """Tune one DOF (see the module docstring); raises :class:`TuningError` with the reason.
+
+    When the design at ``target_resonance_hz`` misses a constraint, the target is lowered in steps
+    of ``target_step_hz`` down to ``min_target_resonance_hz`` (the steps say so); the error lists
+    the reason at every target tried.
+    """
+    o = options
+    targets = [o.target_resonance_hz]
+    while targets[-1] - o.target_step_hz >= o.min_target_resonance_hz - 1e-9:
+        targets.append(targets[-1] - o.target_step_hz)
+    reasons = []
+    for t in targets:
+        try:
+            res = _tune_dof_at(plant, dof, dataclasses.replace(o, target_resonance_hz=t),
+                               fs_hz=fs_hz, delay_samples=delay_samples, method=method)
+        except TuningError as exc:
+            reasons.append((t, str(exc).removeprefix(f"{dof}: ")))
+            continue
+        if reasons:
+            short = "; ".join(f"at {tt:g} Hz {r.split(';')[0].split('. ')[0]}" for tt, r in reasons)
+            note = f"{dof}: target resonance lowered from {o.target_resonance_hz:g} Hz to {t:g} Hz ({short})"
+            res = dataclasses.replace(res, steps=(note,) + res.steps)
+        return res
+    raise TuningError(f"{dof}: " + " | ".join(f"at {tt:g} Hz: {r}" for tt, r in reasons))
+
+
+def _tune_dof_at(
+    plant: DofModel,
+    dof: str,
+    options: TuningOptions,
+    *,
+    fs_hz: float,
+    delay_samples: int,
+    method: str,
+) -> DofTuning:
+    """The procedure at one target resonance (``options.target_resonance_hz``)."""
     o = options
     steps: list[str] = []
     spec = LoopSpec(plant, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz)

@@ -7,6 +7,7 @@ import math
 import pytest
 
 from controller import (
+    LoopSpec,
     DofControllerParams,
     TuningError,
     TuningOptions,
@@ -80,5 +81,23 @@ def test_refuses_unreachable_damping_with_reason():
 
 
 def test_refuses_when_delay_leaves_no_stable_design():
-    with pytest.raises(TuningError, match="tau: no PPF gain in the window .* gives a stable loop"):
+    with pytest.raises(TuningError, match="tau: at 120 Hz: no PPF gain in the window .* gives a stable loop.* at 60 Hz: "):
         tune(PlantModel.nominal(), delay_samples=6)
+
+
+def test_lowers_the_target_when_a_sub_sample_delay_costs_the_margins():
+    """0.5 sample of plant delay (a current loop) on top of the computation delay: 120 Hz misses the
+    margins; the tuner lowers the target, says so, and the result meets the margins."""
+    import dataclasses
+
+    base = PlantModel.nominal()
+    slow = dataclasses.replace(base, tau=dataclasses.replace(base.tau, delay_s=1e-4))
+    o = TuningOptions()
+    t = tune_dof(slow.tau, "tau", o)
+    assert "target resonance lowered from 120 Hz" in t.steps[0]
+    f_p = t.params.omega_c / (2 * math.pi)
+    assert f_p < 120.0 and f_p >= o.min_target_resonance_hz
+    m = margins(LoopSpec(slow.tau, t.params, fs_hz=5000.0, delay_samples=1))
+    assert m.stable and m.phase_margin_deg >= o.min_phase_margin_deg and m.gain_margin_db >= o.min_gain_margin_db
+    with pytest.raises(TuningError, match="at 120 Hz"):
+        tune_dof(slow.tau, "tau", TuningOptions(min_target_resonance_hz=120.0))
