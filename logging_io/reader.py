@@ -160,6 +160,7 @@ class _Decoder:
         self.schema_cols: dict[int, SchemaCollector] = {}
         self.raw_cols: dict[int, RawCollector] = {}
         self.counts = counts
+        self.malformed: dict[int, int] = {}  # channel id -> messages that do not fit their schema
 
     def _schema_collector(self, cid: int, schema: MessageSchema) -> SchemaCollector:
         if cid not in self.schema_cols:
@@ -173,10 +174,10 @@ class _Decoder:
             self.raw_cols[cid] = RawCollector(self.plan.channels[cid].message_encoding)
         self.raw_cols[cid].add(log_time, publish_time, sequence, data)
 
-    def _add_schema(self, cid: int, schema: MessageSchema, buf: np.ndarray, offsets: np.ndarray) -> None:
-        recs = gather_records(buf, _sorted(offsets), schema, cid)
+    def _add(self, cid: int, schema: MessageSchema, recs: np.ndarray) -> None:
+        """Collect the records inside the time window ``lo <= log_time < hi``."""
         t = recs["log_time"]
-        if recs.shape[0] and (t[0] < self.lo or t[-1] >= self.hi or not (t.min() >= self.lo and t.max() < self.hi)):
+        if recs.shape[0] and not (t.min() >= self.lo and t.max() < self.hi):
             recs = recs[(t >= self.lo) & (t < self.hi)]
         self._schema_collector(cid, schema).add(recs)
 
@@ -197,10 +198,7 @@ class _Decoder:
                     self._walk(buf)
                     return
                 for cid, k, recs in pulled:
-                    t = recs["log_time"]
-                    if recs.shape[0] and not (t.min() >= self.lo and t.max() < self.hi):
-                        recs = recs[(t >= self.lo) & (t < self.hi)]
-                    self._schema_collector(cid, k).add(recs)
+                    self._add(cid, k, recs)
                 return
         self._walk(buf)
 
@@ -215,7 +213,10 @@ class _Decoder:
                 cid, seq, lt, pt = struct.unpack_from("<HIQQ", body, 0)
                 kind = self.channels.kind(cid)
                 if isinstance(kind, MessageSchema):
-                    offsets.setdefault(cid, []).append(pos)
+                    if len(body) == kind.record_length_field:
+                        offsets.setdefault(cid, []).append(pos)
+                    else:  # a message of the wrong size: counted as lost, the rest of the chunk kept
+                        self.malformed[cid] = self.malformed.get(cid, 0) + 1
                 elif kind == "raw":
                     raws.append((cid, lt, pt, seq, bytes(body[22:])))
             elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
@@ -228,8 +229,7 @@ class _Decoder:
             kind = self.channels.kind(cid)
             pulled.append((cid, kind, gather_records(buf, np.asarray(offs, dtype=np.uint64), kind, cid)))
         for cid, kind, recs in pulled:
-            t = recs["log_time"]
-            self._schema_collector(cid, kind).add(recs[(t >= self.lo) & (t < self.hi)])
+            self._add(cid, kind, recs)
         for r in raws:
             self._raw(*r)
 
@@ -241,9 +241,9 @@ class _Decoder:
                               msg.log_time, msg.publish_time) + bytes(msg.data)
             buf = np.frombuffer(rec, dtype=np.uint8)
             try:
-                self._add_schema(msg.channel_id, kind, buf, np.zeros(1, np.uint64))
-            except ChunkDamage:
-                self._raw(msg.channel_id, msg.log_time, msg.publish_time, msg.sequence, msg.data)
+                self._add(msg.channel_id, kind, gather_records(buf, np.zeros(1, np.uint64), kind, msg.channel_id))
+            except ChunkDamage:  # not a valid message of its schema: counted as lost, never decoded
+                self.malformed[msg.channel_id] = self.malformed.get(msg.channel_id, 0) + 1
         elif kind == "raw":
             self._raw(msg.channel_id, msg.log_time, msg.publish_time, msg.sequence, msg.data)
 
@@ -322,6 +322,9 @@ def read_log(
                     ref.file_offset, ref.compressed_size, ref.start_time, ref.end_time,
                 ))
 
+    for cid, count in decoder.malformed.items():
+        losses.append(Loss("malformed", f"{count} messages on {plan.channels[cid].topic!r} do not match "
+                                        f"their schema (wrong size or header) and were skipped", 0, 0))
     frames, infos = _frames(plan, decoder, t0)
     if wanted is not None:
         missing = sorted(wanted - set(frames))

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from logging_io import SCHEMAS, TOPIC_STABILIZER, LogWriter, read_log
+from logging_io import SCHEMAS, TOPIC_STABILIZER, LogSalvageWarning, LogWriter, read_log
 from logging_io.frames import frame_to_records
 from logging_io.schema import MESSAGE_HEADER_SIZE
 from logging_io.synthetic import synthetic_frames
@@ -29,6 +29,8 @@ def _foreign_file(path, frames, **writer_kw):
         for i, rec in enumerate(recs[:2000]):
             t = int(rec["log_time"])
             w.add_message(cid, t, rec.tobytes()[MESSAGE_HEADER_SIZE:], t, i)
+            if i == 1000:  # one message of the wrong size on our channel
+                w.add_message(cid, t, rec.tobytes()[MESSAGE_HEADER_SIZE:-1], t, 99999)
             if i % 500 == 0:
                 w.add_message(jid, t, json.dumps({"event": "tick", "n": i, "pos": {"x": i * 0.5}}).encode(), t + 1, i)
                 w.add_message(oid, t, b"\x00\x01\x00\x00\x00\x00\x80\x3f", t, i)
@@ -44,8 +46,10 @@ def test_foreign_writer_files(tmp_path, writer_kw):
     frames = synthetic_frames(0.4, np.random.default_rng(4), truth=False)
     p = tmp_path / "foreign.mcap"
     _foreign_file(p, frames, **writer_kw)
-    log = read_log(p)
-    assert log.config == {} and log.truth is None and not log.checks.of_kind("salvage")
+    with pytest.warns(LogSalvageWarning, match="1 messages on '/esu/stabilizer' do not match their schema"):
+        log = read_log(p)
+    assert log.config == {} and log.truth is None
+    assert [f.severity for f in log.checks.of_kind("salvage")] == ["error"]
     stab = log.stabilizer
     for col, values in frames[TOPIC_STABILIZER].items():
         np.testing.assert_array_equal(stab[col].to_numpy(), values)
