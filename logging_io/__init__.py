@@ -21,6 +21,8 @@ from logging_io.log import ChannelInfo, Log
 from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD
 from logging_io.modes import Mode
 from logging_io.reader import read_log
+from logging_io.summary import mode_segments, summarize
+from logging_io.synthetic import synthetic_frames
 from logging_io.schema import (
     ROBOT_STATE,
     SCHEMA_VERSION,
@@ -58,6 +60,9 @@ __all__ = [
     "ChannelStats",
     "PLAUSIBLE_RANGES",
     "run_checks",
+    "summarize",
+    "mode_segments",
+    "synthetic_frames",
     "LogError",
     "LogFileError",
     "LogFormatError",

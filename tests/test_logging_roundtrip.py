@@ -227,3 +227,18 @@ def test_chunks_are_flushed_about_once_a_second(tmp_path):
     spans = np.array([c.message_end_time - c.message_start_time for c in chunks]) * 1e-9
     assert spans.max() <= 1.0 + 1e-9 and len(chunks) >= 5
     assert max(c.uncompressed_size for c in chunks) <= (1 << 20) + 200
+
+
+def test_finish_runs_when_the_block_raises_and_empty_logs_read(tmp_path, frames):
+    p = tmp_path / "raised.mcap"
+    with pytest.raises(RuntimeError, match="controller crashed"):
+        with LogWriter(p, CONFIG) as w:
+            w.write_stabilizer({c: v[:3000] for c, v in frames[TOPIC_STABILIZER].items()})
+            raise RuntimeError("controller crashed")
+    log = read_log(p)  # complete file: summary and footer were written, no salvage needed
+    assert len(log.stabilizer) == 3000 and log.checks.findings == ()
+    empty = tmp_path / "empty.mcap"
+    with LogWriter(empty, CONFIG):
+        pass
+    log = read_log(empty)
+    assert log.topics == {} and log.config["fs_hz"] == 5000.0 and log.duration_s == 0.0
