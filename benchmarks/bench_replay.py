@@ -23,7 +23,7 @@ import numpy as np
 import scipy.signal
 
 from controller import Stabilizer, stabilizer_matrices, tune
-from replay.kalman import SCALE, fixed_gain_smoother, kalman_model, steady_state
+from replay.kalman import SCALE, fixed_gain_smoother, kalman_model, steady_state, tool_motion
 from replay.loop import run_closed_loop
 from replay.plant import loop_plant
 from replay.sensor import SensorModel
@@ -119,16 +119,18 @@ def main() -> None:
     kms = [kalman_model(dof, FS, 1e-7, 10.0, blocked=True) for dof in (model.tau, model.phi)]
     sss = [steady_state(km) for km in kms]
     y_ref = w * SCALE
-    fixed_gain_smoother(kms[0], sss[0], y_ref[:100, 0])
+    def extract(sl):
+        return [tool_motion(kms[j], fixed_gain_smoother(kms[j], sss[j], y_ref[sl, j])) for j in range(2)]
+
+    extract(slice(0, 100))
     t0 = time.perf_counter()
-    for j in range(2):
-        fixed_gain_smoother(kms[j], sss[j], y_ref[:, j])
+    extract(slice(0, n))
     t_filter = time.perf_counter() - t0
     t_ours = t_loop + t_filter
     print(f"replay of {DURATION_S:.0f} s at {FS:.0f} Hz ({n} steps), nominal plant, tuned stabilizer")
     print(f"  ours  closed loop (saturation, anti-windup, thermal, noise, quantization): {t_loop * 1e3:8.1f} ms"
           f"  = {t_loop / n * 1e9:6.1f} ns/step")
-    print(f"  ours  fixed-gain Kalman filter + RTS smoother, 2 DOF:                  {t_filter * 1e3:8.1f} ms")
+    print(f"  ours  fixed-gain Kalman filter + RTS smoother + T, 2 DOF (reference run): {t_filter * 1e3:8.1f} ms")
     print(f"  ours  total: {t_ours * 1e3:.1f} ms -> {DURATION_S / t_ours:,.0f}x faster than real time "
           f"(target >= 1000x: {'met' if DURATION_S / t_ours >= 1000 else 'NOT met'})")
     print(f"  saturated samples in this run: {out.saturated.mean():.1%}")
@@ -136,8 +138,7 @@ def main() -> None:
     # uninterrupted core (time slices of other processes fall into some chunks, not all)
     chunk = int(0.5 * FS)
     best_loop = min(_timed(lambda: run_closed_loop(plant, m, w[:chunk], sensor, noise=noise[:chunk])) for _ in range(40))
-    best_filt = min(_timed(lambda: [fixed_gain_smoother(kms[j], sss[j], y_ref[:chunk, j]) for j in range(2)])
-                    for _ in range(40))
+    best_filt = min(_timed(lambda: extract(slice(0, chunk))) for _ in range(40))
     best = (best_loop + best_filt) / chunk * n
     print(f"  best of 40 chunks of {chunk} steps: loop {best_loop / chunk * 1e9:.1f} ns/step, filter+smoother "
           f"{best_filt / chunk * 1e9:.1f} ns/step (2 DOF) -> 60 s in {best * 1e3:.1f} ms = "

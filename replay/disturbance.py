@@ -23,7 +23,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from replay.errors import ReplayDataError
-from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state
+from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state, tool_motion
 from replay.loop import simulate_linear
 from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component, noise_floor_std
 from sysid.model import PlantModel
@@ -148,7 +148,7 @@ def extract_disturbance(
                 q[j] = fit_process_noise(dof, fs_hz, segs, r_s, blocked=blocked)
             km = kalman_model(dof, fs_hz, q[j], r_s, blocked=blocked)
             z = fixed_gain_smoother(km, steady_state(km), ys)
-            w[:, j] = z @ km.w_row[0] / SCALE
+            w[:, j] = tool_motion(km, z) / SCALE
             dd[:, j] = z @ km.d_row[0] / SCALE
             resid[:, j] = y[:, j] - z @ km.H[0] / SCALE
         if p == passes - 1 and passes == 1:

@@ -10,9 +10,10 @@ by the sample time ``T`` so all entries are in µm):
     Q_d = q [[1/20, 1/8, 1/6], [1/8, 1/3, 1/2], [1/6, 1/2, 1]]          (white jerk, q in µm^2)
     y[k] = H z[k] + n[k],   n ~ N(0, R)
 
-``H`` picks ``d`` for a reference run (springs blocked: the sensors read the robot motion) and the
-open-loop tool motion ``w = C_T x_T`` for a stabilized run, whose measurement first has the known
-actuator response ``P u`` removed. The filter runs with the converged (steady-state) gain
+``H`` picks ``d`` for a reference run (springs blocked: the sensors read the robot motion; the
+unobserved T states are then left out of the filter and the smoothed ``d`` is run through ``T``)
+and the open-loop tool motion ``w = C_T x_T`` for a stabilized run, whose measurement first has
+the known actuator response ``P u`` removed. The filter runs with the converged (steady-state) gain
 
     P = F P F' - F P H' (H P H' + R)^-1 H P F' + Q        (DARE, predicted covariance)
     K = P H' (H P H' + R)^-1,   P_f = (I - K H) P        (gain, filtered covariance)
@@ -32,11 +33,12 @@ import scipy.linalg
 import scipy.optimize
 
 from replay.errors import ReplayDataError, ReplayInputError
+from replay.kernel import linear_ss_kernel
 from replay.plant import transmissibility_discrete
-from sysid.model import DofModel
+from sysid.model import DofModel, StateSpaceArrays
 
 __all__ = ["SCALE", "KalmanModel", "kalman_model", "steady_state", "SteadyState", "fixed_gain_filter",
-           "fixed_gain_smoother", "log_likelihood", "fit_process_noise"]
+           "fixed_gain_smoother", "log_likelihood", "fit_process_noise", "tool_motion"]
 
 #: internal scale of the filter: m -> µm (rad -> µrad)
 SCALE = 1e6
@@ -46,16 +48,20 @@ SCALE = 1e6
 class KalmanModel:
     """Linear Gaussian model ``z[k+1] = F z[k] + v``, ``y = H z + n`` in scaled units.
 
-    Shapes: ``F (n, n)``, ``H (1, n)``, ``Q (n, n)``, ``R (1, 1)`` with ``n = n_T + 3``; ``w_row (1, n)`` extracts the
-    open-loop tool motion ``w = C_T x_T`` and ``d_row`` the robot motion ``d``.
+    Shapes: ``F (n, n)``, ``H (1, n)``, ``Q (n, n)``, ``R (1, 1)``; ``d_row (1, n)`` extracts the
+    robot motion ``d``. For a stabilized run ``n = n_T + 3`` and ``w_row (1, n)`` extracts the
+    open-loop tool motion ``w = C_T x_T``; for a reference run the T states are not observed, so the
+    filter carries only the three robot-motion states (``n = 3``, ``w_row = None``) and
+    :func:`tool_motion` runs the smoothed ``d`` through ``T`` (the discrete ``T`` below).
     """
 
     F: np.ndarray
     H: np.ndarray
     Q: np.ndarray
     R: np.ndarray
-    w_row: np.ndarray
+    w_row: np.ndarray | None
     d_row: np.ndarray
+    T: StateSpaceArrays
 
 
 def kalman_model(dof: DofModel, fs_hz: float, q: float, r: float, *, blocked: bool) -> KalmanModel:
@@ -77,20 +83,43 @@ def kalman_model(dof: DofModel, fs_hz: float, q: float, r: float, *, blocked: bo
     if not (q > 0 and math.isfinite(q)) or not (r > 0 and math.isfinite(r)):
         raise ReplayInputError(f"process noise q and measurement noise r must be > 0; found q={q!r}, r={r!r}")
     T = transmissibility_discrete(dof, fs_hz)
-    nt = T.A.shape[0]
+    nt = 0 if blocked else T.A.shape[0]
     n = nt + 3
     F = np.zeros((n, n))
-    F[:nt, :nt] = T.A
-    F[:nt, nt] = T.B[:, 0]
+    if nt:
+        F[:nt, :nt] = T.A
+        F[:nt, nt] = T.B[:, 0]
     F[nt:, nt:] = [[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]]
     Q = np.zeros((n, n))
     Q[nt:, nt:] = q * np.array([[1 / 20, 1 / 8, 1 / 6], [1 / 8, 1 / 3, 1 / 2], [1 / 6, 1 / 2, 1.0]])
-    w_row = np.zeros((1, n))
-    w_row[0, :nt] = T.C[0]
     d_row = np.zeros((1, n))
     d_row[0, nt] = 1.0
-    H = d_row.copy() if blocked else w_row.copy()
-    return KalmanModel(F, H, Q, np.array([[r]]), w_row, d_row)
+    if blocked:
+        return KalmanModel(F, d_row.copy(), Q, np.array([[r]]), None, d_row, T)
+    w_row = np.zeros((1, n))
+    w_row[0, :nt] = T.C[0]
+    return KalmanModel(F, w_row.copy(), Q, np.array([[r]]), w_row, d_row, T)
+
+
+def _static_state(T: StateSpaceArrays, d0: float) -> np.ndarray:
+    """State of ``T`` at rest under the constant input ``d0``: ``(I - A) x = B d0``."""
+    nt = T.A.shape[0]
+    return np.linalg.solve(np.eye(nt) - T.A, T.B[:, 0] * d0)
+
+
+def tool_motion(km: KalmanModel, z: np.ndarray) -> np.ndarray:
+    """Open-loop tool motion ``w (N,)`` from (smoothed) states ``z (N, n)`` (scaled units).
+
+    Stabilized-run model: ``w = C_T x_T``. Reference-run model: ``d`` through ``T`` from its static
+    state at ``d[0]``.
+    """
+    if km.w_row is not None:
+        return z @ km.w_row[0]
+    d = np.ascontiguousarray(z[:, int(np.argmax(km.d_row[0]))].reshape(-1, 1))
+    T = km.T
+    y = np.empty((d.shape[0], 1))
+    linear_ss_kernel(T.A, T.B, T.C, T.D, d, y, _static_state(T, float(d[0, 0])))
+    return y[:, 0]
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,12 +191,12 @@ def _smoother_kernel(G, z_f, z_p, z_s):  # pragma: no cover - compiled
 
 
 def _initial_state(km: KalmanModel, y0: float) -> np.ndarray:
-    # at rest on the first reading: d = y0 and T in its static state for the input d
+    # at rest on the first reading: d = y0 and (stabilized-run model) T in its static state
     n = km.F.shape[0]
     nt = n - 3
-    A, b = km.F[:nt, :nt], km.F[:nt, nt]
     z0 = np.zeros(n)
-    z0[:nt] = np.linalg.solve(np.eye(nt) - A, b * y0)
+    if nt:
+        z0[:nt] = _static_state(km.T, y0)
     z0[nt] = y0
     return z0
 

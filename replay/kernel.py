@@ -164,24 +164,31 @@ def closed_loop_kernel(
 
 
 @numba.njit(cache=True)
-def linear_ss_kernel(A, B, C, D, u, y):  # pragma: no cover - compiled
-    """Discrete LTI simulation from rest: ``x[k+1] = A x + B u[k]``, ``y[k] = C x + D u[k]``.
+def linear_ss_kernel(A, B, C, D, u, y, x0):  # pragma: no cover - compiled
+    """Discrete LTI simulation from ``x0``: ``x[k+1] = A x + B u[k]``, ``y[k] = C x + D u[k]``.
 
-    ``u (N, m)``, ``y (N, p)`` (filled). The compiled counterpart of ``scipy.signal.dlsim``.
+    ``u (N, m)``, ``y (N, p)`` (filled), ``x0 (n,)``. The compiled counterpart of ``scipy.signal.dlsim``.
     """
     N = u.shape[0]
     n = A.shape[0]
-    x = np.zeros(n)
+    m = B.shape[1]
+    p = C.shape[0]
+    x = x0.copy()
     xn = np.zeros(n)
     for k in range(N):
-        yk = y[k]
-        for i in range(yk.shape[0]):
-            yk[i] = 0.0
-        _matvec_add(C, x, yk)
-        _matvec_add(D, u[k], yk)
+        for i in range(p):
+            acc = 0.0
+            for j in range(n):
+                acc += C[i, j] * x[j]
+            for j in range(m):
+                acc += D[i, j] * u[k, j]
+            y[k, i] = acc
         for i in range(n):
-            xn[i] = 0.0
-        _matvec_add(A, x, xn)
-        _matvec_add(B, u[k], xn)
+            acc = 0.0
+            for j in range(n):
+                acc += A[i, j] * x[j]
+            for j in range(m):
+                acc += B[i, j] * u[k, j]
+            xn[i] = acc
         for i in range(n):
             x[i] = xn[i]

@@ -111,12 +111,14 @@ def run_closed_loop(
     return LoopSignals(t, y_true, y_meas, force, p_th, sat.astype(bool))
 
 
-def simulate_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Discrete LTI response from rest, ``u (N, m) -> y (N, p)`` (compiled ``dlsim``)."""
+def simulate_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray,
+                    x0: np.ndarray | None = None) -> np.ndarray:
+    """Discrete LTI response from ``x0`` (default rest), ``u (N, m) -> y (N, p)`` (compiled ``dlsim``)."""
     A, B, C, D = (np.ascontiguousarray(np.asarray(m, dtype=float)) for m in (A, B, C, D))
     u = np.ascontiguousarray(np.asarray(u, dtype=float))
     if u.ndim != 2 or u.shape[1] != B.shape[1]:
         raise ReplayInputError(f"u must have shape (n_samples, {B.shape[1]}); found {u.shape}")
     y = np.empty((u.shape[0], C.shape[0]))
-    linear_ss_kernel(A, B, C, D, u, y)
+    x0 = np.zeros(A.shape[0]) if x0 is None else np.ascontiguousarray(np.asarray(x0, dtype=float))
+    linear_ss_kernel(A, B, C, D, u, y, x0)
     return y

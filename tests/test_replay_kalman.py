@@ -30,7 +30,7 @@ def _simulate_model(km, n, sigma, rng):
     return y
 
 
-@pytest.mark.parametrize("blocked,k0", [(False, 6000), (True, 3000)])
+@pytest.mark.parametrize("blocked,k0", [(False, 6000), (True, 1000)])
 def test_fixed_gain_filter_and_smoother_match_filterpy_after_transient(blocked, k0):
     filterpy = pytest.importorskip("filterpy.kalman")
     dof = PlantModel.nominal().tau
@@ -49,7 +49,8 @@ def test_fixed_gain_filter_and_smoother_match_filterpy_after_transient(blocked, 
     xs, _, _, _ = filterpy.rts_smoother(mu, cov, np.repeat(km.F[None], n, 0), np.repeat(km.Q[None], n, 0))
     mu, xs = mu[:, :, 0], xs[:, :, 0]
     sl = slice(k0, n - 1000)
-    for row in (km.w_row[0], km.d_row[0]):
+    rows = [km.d_row[0]] if km.w_row is None else [km.w_row[0], km.d_row[0]]
+    for row in rows:
         ref_f, ref_s = mu @ row, xs @ row
         assert np.max(np.abs(z_f @ row - ref_f)[sl]) < 1e-6 * np.std(ref_f)
         assert np.max(np.abs(z_s @ row - ref_s)[sl]) < 1e-6 * np.std(ref_s)
