@@ -218,8 +218,9 @@ def _tune_dof_at(
         return DofControllerParams(kp=kp, ki=ki, g=rho * (k + kp) * wc**2, omega_c=wc, zeta_c=o.zeta_c)
 
     def damping(rho: float) -> tuple[float, bool]:
-        sp = spec.with_params(with_ratio(rho))
-        return resonance(sp, *band)[1], closed_loop_poles(sp).stable
+        poles = closed_loop_poles(spec.with_params(with_ratio(rho)))
+        r = poles.resonances(*band)
+        return (float(r.zeta.min()) if r.zeta.size else math.nan), poles.stable
 
     grid = np.linspace(0.02, 0.98, o.ppf_ratio_grid)
     damp = []
@@ -275,6 +276,15 @@ def _tune_dof_at(
     tried = []
     found = False
     fi = o.integral_corner_hz
+    # the I part only costs margin: if no ratio works even at the smallest corner, stop right away
+    fi_min = o.integral_corner_hz * 0.5 ** math.floor(math.log2(o.integral_corner_hz / o.min_integral_corner_hz))
+    if not any(check(r, fi_min)[0] for r in coarse[::-1]):
+        _, _, mg = check(coarse[-1], fi_min)
+        tried.append(
+            f"even f_i {fi_min:.3g} Hz with PPF ratio up to {coarse[-1]:.2f} misses them (there: stable={mg.stable}, "
+            f"GM {mg.gain_margin_db:.2f} dB, PM {mg.phase_margin_deg:.1f} deg, MM {mg.modulus_margin:.3f})"
+        )
+        fi = 0.0
     while fi >= o.min_integral_corner_hz and not found:
         prev = None
         for r in coarse:
