@@ -309,15 +309,16 @@ def _shift_register(n: int, dt: float) -> StateSpaceArrays:
 
 
 def _pade(delay_s: float, order: int) -> StateSpaceArrays:
-    """Pade approximation of ``exp(-s delay)`` as a state-space model (order small)."""
+    """[order/order] Pade approximant of ``exp(-s delay)`` as a state-space model (order small).
+
+    From the Taylor series ``exp(-x) = sum (-x)^k / k!`` (``scipy.interpolate.pade``), ``x = s delay``.
+    """
+    import scipy.interpolate
     import scipy.signal
 
-    # coefficients of the [order/order] Pade approximant of exp(-x), x = s * delay
-    c = [math.factorial(2 * order - k) * math.factorial(order) / (math.factorial(2 * order) * math.factorial(k)
-         * math.factorial(order - k)) for k in range(order + 1)]
-    num = [c[k] * (-delay_s) ** k for k in range(order + 1)][::-1]
-    den = [c[k] * delay_s**k for k in range(order + 1)][::-1]
-    A, B, C, D = scipy.signal.tf2ss(num, den)
+    taylor = [(-delay_s) ** k / math.factorial(k) for k in range(2 * order + 1)]
+    num, den = scipy.interpolate.pade(taylor, order)
+    A, B, C, D = scipy.signal.tf2ss(num.coeffs, den.coeffs)
     return StateSpaceArrays(A, B, C, D, None)
 
 

@@ -211,3 +211,21 @@ def test_noise_rms_gain_equals_h2_norm_from_lyapunov():
     W = scipy.linalg.solve_discrete_lyapunov(T.A, T.B @ T.B.T)
     h2 = math.sqrt(float((T.C @ W @ T.C.T + T.D @ T.D.T)[0, 0]))
     assert noise_rms_gain(spec) == pytest.approx(h2, rel=1e-4)
+
+
+def test_continuous_poles_with_delay_match_python_control_pade():
+    from controller.loop import _pade
+
+    tau = 1 / 5000.0
+    pd = _pade(tau, 3)
+    f = np.array([1.0, 100.0, 500.0])
+    from controller.response import ss_response
+
+    np.testing.assert_allclose(ss_response(pd, f), np.exp(-2j * np.pi * f * tau), atol=1e-6)  # (w tau)^7 error
+    num, den = control.pade(tau, 3)
+    p = _params(0.7, 5.0)
+    L, _, _ = _control_loop(NOMINAL, p)
+    ref = control.poles(control.feedback(L * control.tf(num, den), 1))
+    mine = closed_loop_poles(LoopSpec(NOMINAL, p, fs_hz=None, delay_samples=1)).s
+    for s in ref:
+        assert np.min(np.abs(mine - s)) < 1e-6 * abs(s)
