@@ -225,3 +225,16 @@ def test_cli_controller_option_runs_the_logged_stabilizer(tmp_path):
     np.testing.assert_array_equal(log.stabilizer["i_des_l"], direct.stabilizer["i_des_l"])
     assert log.config["controller"] == cfg.to_dict()
     assert main(["simulate", "horizontal_1mps_stabilized", "-o", str(out), "--controller", str(tmp_path / "x.json")]) == 2
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_nominally_tuned_stabilizer_holds_20_um_on_other_drawn_rigs(logs, seed):
+    """Robustness over the truth ranges: the same controller on rigs drawn from other seeds."""
+    from controller import ControllerConfig
+
+    cfg = ControllerConfig.from_dict(logs("horizontal_1mps_stabilized").config["controller"])
+    res = simulate("horizontal_1mps_stabilized", seed, controller_config=cfg, duration_s=1.3)
+    e = res.truth_samples["e_tau"].to_numpy()
+    flange = res.truth_samples["flange_tau"].to_numpy()
+    assert np.max(np.abs(flange)) > 2e-4  # the arm really moved and sagged
+    assert np.max(np.abs(e)) < 20e-6
