@@ -216,7 +216,10 @@ class ControllerConfig:
         for dof in ("tau", "phi"):
             if dof not in body:
                 raise ConfigError(f"controller config lacks '{dof}' (the gains of that DOF)")
-            body[dof] = DofControllerParams.from_dict(body[dof])
+            try:
+                body[dof] = DofControllerParams.from_dict(body[dof])
+            except ConfigError as exc:
+                raise ConfigError(f"controller config, DOF '{dof}': {exc}") from exc
         if isinstance(body.get("force_constant_n_per_a"), list):
             body["force_constant_n_per_a"] = tuple(body["force_constant_n_per_a"])
         return cls(**body)
