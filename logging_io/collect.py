@@ -44,9 +44,9 @@ class SchemaCollector:
         k = recs.shape[0]
         if k == 0:
             return
-        if self.n + k <= self._capacity:
+        if self.n + k <= self._capacity and not self._extra:
             dst, i0 = self._cols, self.n
-        else:
+        else:  # more rows than the indexes promised: keep them, in order, after the others
             dst, i0 = self._allocate(k), 0
             self._extra.append(dst)
         sl = slice(i0, i0 + k)

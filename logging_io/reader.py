@@ -181,9 +181,25 @@ class _Decoder:
             recs = recs[(t >= self.lo) & (t < self.hi)]
         self._schema_collector(cid, schema).add(recs)
 
+    def index_covers(self, size: int, index: dict[int, np.ndarray]) -> bool:
+        """True when the index accounts for all ``size`` bytes of a chunk (ESU records only)."""
+        total = 0
+        for cid, entries in index.items():
+            ch = self.plan.channels.get(cid)
+            sc = self.plan.schemas.get(ch.schema_id) if ch is not None else None
+            ours = schema_for_name(sc.name) if sc is not None else None
+            if ours is None:
+                return False
+            total += entries.shape[0] * ours.record_dtype.itemsize
+        return total == size
+
     def chunk(self, buf: np.ndarray, ref: ChunkRef) -> None:
-        """Decode one decompressed chunk; raises ChunkDamage without adding anything."""
-        if ref.message_index is not None and all(c in self.plan.channels for c in ref.message_index):
+        """Decode one decompressed chunk; raises ChunkDamage without adding anything.
+
+        The vectorised path runs when the message index accounts for the whole chunk (so no
+        message can hide from it); otherwise the chunk's records are walked one by one.
+        """
+        if ref.message_index is not None and self.index_covers(buf.size, ref.message_index):
             work = []
             for cid, entries in ref.message_index.items():
                 kind = self.channels.kind(cid)
@@ -306,7 +322,7 @@ def read_log(
             ref: ChunkRef = item
             if ref.message_index is not None and (ref.end_time < lo or ref.start_time >= hi):
                 continue
-            if (ref.message_index and all(c in plan.channels for c in ref.message_index)
+            if (ref.message_index and decoder.index_covers(ref.uncompressed_size, ref.message_index)
                     and not any(channels.kind(c) for c in ref.message_index)):
                 continue  # no wanted channel in this chunk: do not even decompress it
             try:

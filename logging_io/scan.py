@@ -300,7 +300,11 @@ def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
                 elif opcode == 0x07:
                     if last is not None:
                         index = parse_message_indexes(struct.pack("<BQ", opcode, len(body)) + body)
-                        last.message_index = {**(last.message_index or {}), **index}
+                        have = last.message_index or {}
+                        if set(index) & set(have):  # two indexes for one channel: trust neither, walk the chunk
+                            last.message_index, last = None, None
+                            continue
+                        last.message_index = {**have, **index}
                 elif opcode == 0x03:
                     rec = Schema.read(_stream(body))
                     plan.schemas.setdefault(rec.id, rec)

@@ -121,7 +121,7 @@ def test_damaged_chunk_in_the_middle_is_skipped_and_named(tmp_path, original):
         read_log(p, salvage=False)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=int(__import__("os").environ.get("ESU_BITFLIP_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(pos=st.floats(0.0, 1.0), bit=st.integers(0, 7))
 def test_bit_flips_give_a_clear_error_or_a_salvaged_log(tmp_path, original, pos, bit):
     data, frames, _ = original
@@ -139,9 +139,10 @@ def test_bit_flips_give_a_clear_error_or_a_salvaged_log(tmp_path, original, pos,
     if TOPIC_STABILIZER in log.topics:
         c = log.stabilizer["counter"].to_numpy()
         ref = frames[TOPIC_STABILIZER]["counter"]
-        # what comes back is original data (a damaged chunk is skipped, not decoded as garbage),
-        # unless the flip hit a stored value itself, which only the checks can notice
-        assert np.isin(c, ref).mean() > 0.99
+        # what comes back is original data, in order: chunk data is covered by zstd checksums,
+        # the summary by its CRC, so a damaged chunk is skipped, never decoded as garbage
+        assert np.isin(c, ref).all() and np.all(np.diff(c.astype(np.int64)) > 0)
+        np.testing.assert_array_equal(log.stabilizer["x_l"].to_numpy(), frames[TOPIC_STABILIZER]["x_l"][c.astype(np.int64)])
 
 
 def test_broken_record_structure_without_summary_resynchronises(tmp_path, original):
