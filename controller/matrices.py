@@ -70,11 +70,13 @@ class StabilizerMatrices:
     integrator_state: int = INTEGRATOR_STATE
 
     def py_lists(self) -> tuple:
-        """``(A, B, C, D, sensor, alloc, alloc_inv)`` as nested Python float lists (cached; the
+        """``(A, B, C, D, sensor, alloc, alloc_inv, kf)`` as nested Python float lists (cached; the
         pure-Python step function uses these, plain floats being ~10x faster than tiny numpy ops)."""
         cache = self.__dict__.get("_py")
         if cache is None:
-            cache = tuple(a.tolist() for a in (self.A, self.B, self.C, self.D, self.sensor, self.alloc, self.alloc_inv))
+            cache = tuple(
+                a.tolist() for a in (self.A, self.B, self.C, self.D, self.sensor, self.alloc, self.alloc_inv, self.kf)
+            )
             object.__setattr__(self, "_py", cache)
         return cache
 

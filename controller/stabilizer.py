@@ -89,6 +89,7 @@ def initial_state(m: StabilizerMatrices, *, enabled: bool = True) -> StabilizerS
 
 
 def _dot(row, vec) -> float:
+    """``sum(row[i] vec[i])`` accumulated left to right (the order the kernel and the C code use)."""
     acc = 0.0
     for a, b in zip(row, vec):
         acc += a * b
@@ -109,28 +110,30 @@ def stabilizer_step(
     tau_d, phi_d : float
         Setpoints [m], [rad].
     """
-    A, B, C, D, Phi, Al, Ai = m.py_lists()
+    A, B, C, D, Phi, Al, Ai, kf = m.py_lists()
     ii = m.integrator_state
     x_l, x_r = float(x_l), float(x_r)
     y = (Phi[0][0] * x_l + Phi[0][1] * x_r, Phi[1][0] * x_l + Phi[1][1] * x_r)  # eq. 2
     r = (float(tau_d), float(phi_d))
     e = (r[0] - y[0], r[1] - y[1])
-    u = [_dot(C[j], s.x[j]) + D[j][0] * r[j] + D[j][1] * y[j] for j in range(2)]
-    f_cmd = [Al[i][0] * u[0] + Al[i][1] * u[1] for i in range(2)]
-    f2 = m.f_rms_n * m.f_rms_n
-    lim = [m.f_rms_n if (m.thermal_limit and s.p[i] > f2) else m.f_peak_n for i in range(2)]
-    f_sat = [min(max(f_cmd[i], -lim[i]), lim[i]) for i in range(2)]
+    x = s.x
+    u = (_dot(C[0], x[0]) + D[0][0] * r[0] + D[0][1] * y[0],  # u_j = C_j x_j + D_j [r_j, y_j]
+         _dot(C[1], x[1]) + D[1][0] * r[1] + D[1][1] * y[1])
+    f_cmd = (Al[0][0] * u[0] + Al[0][1] * u[1], Al[1][0] * u[0] + Al[1][1] * u[1])  # F = alloc u
+    f_rms, f_peak = m.f_rms_n, m.f_peak_n
+    f2 = f_rms * f_rms
+    lim_l = f_rms if (m.thermal_limit and s.p[0] > f2) else f_peak
+    lim_r = f_rms if (m.thermal_limit and s.p[1] > f2) else f_peak
+    f_sat = (min(max(f_cmd[0], -lim_l), lim_l), min(max(f_cmd[1], -lim_r), lim_r))
     sat = (f_sat[0] != f_cmd[0], f_sat[1] != f_cmd[1])
-    u_sat = [Ai[j][0] * f_sat[0] + Ai[j][1] * f_sat[1] for j in range(2)]
-    x_new = [
-        [_dot(A[j][i], s.x[j]) + (B[j][i][0] * r[j] + B[j][i][1] * y[j]) for i in range(len(s.x[j]))]
-        for j in range(2)
-    ]
+    # x_j <- A_j x_j + B_j [r_j, y_j]
+    x_new = [[_dot(Aji, x[j]) + (Bji[0] * r[j] + Bji[1] * y[j]) for Aji, Bji in zip(A[j], B[j])] for j in (0, 1)]
     if sat[0] or sat[1]:
-        for j in range(2):
+        u_sat = (Ai[0][0] * f_sat[0] + Ai[0][1] * f_sat[1], Ai[1][0] * f_sat[0] + Ai[1][1] * f_sat[1])
+        for j in (0, 1):
             # conditional integration: freeze when the integrator would push further into the limit
             if (u[j] - u_sat[j]) * e[j] > 0.0:
-                x_new[j][ii] = s.x[j][ii]
+                x_new[j][ii] = x[j][ii]
     alpha = min(1.0, s.alpha + m.ramp_step) if s.enabled else max(0.0, s.alpha - m.ramp_step)
     if alpha == 0.0:
         x_new[0][ii] = 0.0
@@ -146,21 +149,15 @@ def stabilizer_step(
         out = f_out
         delay = s.delay
     new = StabilizerState(
-        x=(tuple(x_new[0]), tuple(x_new[1])),
-        delay=delay,
-        p=p,
-        alpha=alpha,
-        enabled=s.enabled,
-        n_saturated=s.n_saturated + int((sat[0] or sat[1]) and alpha > 0.0),
-        n_overload=s.n_overload + int(over[0] or over[1]),
+        (tuple(x_new[0]), tuple(x_new[1])),
+        delay,
+        p,
+        alpha,
+        s.enabled,
+        s.n_saturated + ((sat[0] or sat[1]) and alpha > 0.0),
+        s.n_overload + (over[0] or over[1]),
     )
-    step = StepOutput(
-        i_des=(out[0] / m.kf[0], out[1] / m.kf[1]),
-        force_n=(out[0], out[1]),
-        force_cmd_n=(f_cmd[0], f_cmd[1]),
-        saturated=sat,
-        overload=over,
-    )
+    step = StepOutput((out[0] / kf[0], out[1] / kf[1]), out, f_cmd, sat, over)
     return new, step
 
 
