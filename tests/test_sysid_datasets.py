@@ -8,8 +8,10 @@ any data; only the "observable" pairs (separation > 0.3 %) are compared.
 
 from __future__ import annotations
 
+import math
 import warnings
 
+import numpy as np
 import pytest
 
 from sysid import PlantModel
@@ -52,13 +54,23 @@ def check(model: PlantModel, truth: PlantModel, tol_f: float, tol_zeta: float, t
     return bad
 
 
-@pytest.mark.parametrize("name", ["ident_open_pose_a", "ident_open_pose_b", "ident_open_pose_c"])
+POSES = ("ident_open_pose_a", "ident_open_pose_b", "ident_open_pose_c")
+_CACHE: dict = {}
+
+
+def identified(name):
+    """``(PlantIdentifier, truth PlantModel)`` of a shipped run, identified once per test session."""
+    if name not in _CACHE:
+        log = _load(name)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _CACHE[name] = (identify_log(log, name=name), PlantModel.from_dict(log.truth["plant_model"]))
+    return _CACHE[name]
+
+
+@pytest.mark.parametrize("name", POSES)
 def test_open_loop_datasets_meet_the_targets(name):
-    log = _load(name)
-    truth = PlantModel.from_dict(log.truth["plant_model"])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        pid = identify_log(log, name=name)
+    pid, truth = identified(name)
     bad = check(pid.model_, truth, 1e-3, 0.10, 0.01)
     assert not bad, bad
     # the number of pairs found equals the number of observable truth pairs
@@ -80,3 +92,17 @@ def test_closed_loop_dataset_meets_twice_the_targets():
     assert pid.closed_loop_
     bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
     assert not bad, bad
+
+
+def test_pose_runs_show_the_robot_pair_moving_as_in_the_truth():
+    from sysid.windows import WindowResult, track_table
+
+    rows, true = [], []
+    for name in POSES:
+        pid, truth = identified(name)
+        rows.append(WindowResult(name, math.nan, math.nan, pid.model_.tau, pid.dof_["tau"].order_reason_))
+        true.append(min(p.zero_f_hz for p in observable_pairs(truth.tau)))
+    est = track_table(rows)["pair0_zero_f_hz"].to_numpy()
+    # the arm's first mode falls from pose a (retracted) to c (stretched), as in the truth
+    assert np.all(np.diff(true) < 0) and np.all(np.diff(est) < 0)
+    np.testing.assert_allclose(est, true, rtol=0.01)

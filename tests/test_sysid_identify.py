@@ -69,7 +69,7 @@ def test_true_values_inside_3_sigma_in_at_least_95_percent_of_seeds():
     inside, total = 0, 0
     for seed in range(20):
         exc, y = open_loop_data(truth, seed=100 + seed, duration_s=24.0, white=3e-6, coloured=3e-6)
-        m = DofIdentifier(settle_s=6.0, holdout_fraction=0.0, n_pairs=1).fit(
+        m = DofIdentifier(settle_s=6.0, holdout_fraction=0.0, n_pairs=1, subspace_check=False).fit(
             exc.signal, y, FS, excitation=exc.description).model_
         p = m.robot_pairs[0]
         checks = [

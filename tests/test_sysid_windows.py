@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from sysid import DofModel, PlantModel, PlatformMode, RobotPair, SysidError, multisine
+from sysid import DofModel, PlatformMode, RobotPair, SysidError, multisine
 from sysid.synthetic import simulate_open_loop
 from sysid.windows import identify_windows, track_table
 
@@ -37,28 +37,3 @@ def test_windows_follow_a_moving_robot_pair():
     assert table.pair0_zero_f_hz[0] - table.pair0_zero_f_hz[1] > 100 * table.pair0_zero_f_hz_std.max()
     with pytest.raises(SysidError, match="periods"):
         identify_windows(exc.signal, y, FS, windows=[(6.0, 7.0)], excitation=exc.description)
-
-
-def test_pose_runs_of_the_shipped_datasets_show_the_pair_moving():
-    datasets = pytest.importorskip("datasets")
-    from sysid.plant_id import identify_log
-    from sysid.windows import WindowResult
-
-    rows, truths = [], []
-    for pose in ("a", "b", "c"):
-        try:
-            log = datasets.load(f"ident_open_pose_{pose}")
-        except Exception as exc:  # noqa: BLE001
-            pytest.skip(f"datasets unavailable: {exc}")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            pid = identify_log(log)
-        rows.append(WindowResult(pose, np.nan, np.nan, pid.model_.tau, pid.dof_["tau"].order_reason_))
-        truths.append(PlantModel.from_dict(log.truth["plant_model"]).tau)
-    table = track_table(rows)
-    # the lowest robot pair (the arm's first mode) falls from pose a to c, as in the truth
-    est = table["pair0_zero_f_hz"].to_numpy()
-    true = np.array([min(p.zero_f_hz for p in t.robot_pairs if abs(p.pole_f_hz / p.zero_f_hz - 1) > 3e-3)
-                     for t in truths])
-    assert np.all(np.diff(true) < 0) and np.all(np.diff(est) < 0)
-    np.testing.assert_allclose(est, true, rtol=0.01)
