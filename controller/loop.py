@@ -62,6 +62,18 @@ class LoopSpec:
     method: str = "tustin"
     controller_fs_hz: float = 5000.0
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.params, DofControllerParams):
+            raise AnalysisError(f"params must be DofControllerParams; found {type(self.params).__name__}")
+        for name in ("fs_hz", "controller_fs_hz"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise AnalysisError(f"{name} must be a positive rate [Hz] (or fs_hz=None: continuous); found {v!r}")
+        if isinstance(self.delay_samples, bool) or int(self.delay_samples) != self.delay_samples or self.delay_samples < 0:
+            raise AnalysisError(f"delay_samples must be a whole number >= 0; found {self.delay_samples!r}")
+        if self.method not in ("tustin", "zoh"):
+            raise AnalysisError(f"method must be 'tustin' or 'zoh'; found {self.method!r}")
+
     @property
     def discrete(self) -> bool:
         return self.fs_hz is not None

@@ -229,3 +229,13 @@ def test_continuous_poles_with_delay_match_python_control_pade():
     mine = closed_loop_poles(LoopSpec(NOMINAL, p, fs_hz=None, delay_samples=1)).s
     for s in ref:
         assert np.min(np.abs(mine - s)) < 1e-6 * abs(s)
+
+
+def test_loop_spec_and_plant_errors_are_clear():
+    from controller import AnalysisError
+
+    with pytest.raises(AnalysisError, match="delay_samples"):
+        LoopSpec(NOMINAL, _params(), delay_samples=-1)
+    with pytest.raises(AnalysisError, match="DofModel or StateSpaceArrays"):
+        closed_loop_poles(LoopSpec("not a plant", _params()))
+    assert issubclass(AnalysisError, ValueError)
