@@ -22,7 +22,7 @@ def _plt():
     return plt
 
 
-def envelope(t: np.ndarray, y: np.ndarray, n_buckets: int = 3000) -> tuple[np.ndarray, np.ndarray]:
+def envelope(t: np.ndarray, y: np.ndarray, n_buckets: int = 2000) -> tuple[np.ndarray, np.ndarray]:
     """Min/max envelope of a long signal (keeps every peak), ``(2 n_buckets,)`` points."""
     t = np.asarray(t)
     y = np.asarray(y)

@@ -221,7 +221,8 @@ def fit_slow_component(x: np.ndarray, fs_hz: float, max_lag_s: float = 0.1) -> t
     For white plus first-order noise the autocovariance is ``r(0) = s_w^2 + s_c^2`` and
     ``r(k) = s_c^2 b^k`` for ``k >= 1``; a straight-line fit of ``log r(k)`` over the lags where
     ``r(k) > 0`` gives ``s_c^2`` (intercept) and ``b`` (slope), ``f_c = -ln(b) fs / (2 pi)``.
-    Returns ``(0, 0)`` when the record shows no slow part.
+    Returns ``(0, 0)`` when the record shows no slow part (``r(1)`` within four standard errors
+    ``r(0)/sqrt(n m)`` of zero).
 
     Parameters
     ----------
@@ -236,9 +237,13 @@ def fit_slow_component(x: np.ndarray, fs_hz: float, max_lag_s: float = 0.1) -> t
     n = x.shape[0]
     max_lag = max(4, min(int(max_lag_s * fs_hz), n // 4))
     r = np.array([np.mean(np.sum(x[: n - k] * x[k:], axis=1)) / x.shape[1] for k in range(1, max_lag + 1)])
+    # no slow part unless r(1) stands out of the estimate's scatter (std about r(0)/sqrt(n m))
+    r0 = float(np.mean(x**2))
+    if r[0] < 4.0 * r0 / math.sqrt(x.size):
+        return 0.0, 0.0
     # use the lags before the autocovariance first drops below 10 % of r(1)
     stop = np.argmax(r < 0.1 * r[0]) if np.any(r < 0.1 * r[0]) else r.size
-    if r[0] <= 0 or stop < 3:
+    if stop < 3:
         return 0.0, 0.0
     k = np.arange(1, stop + 1)
     slope, intercept = np.polyfit(k, np.log(r[:stop]), 1)

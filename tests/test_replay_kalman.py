@@ -130,3 +130,25 @@ def test_bad_input_is_refused_clearly():
         kalman_model(model.tau, FS, q=0.0, r=1.0, blocked=True)
     with pytest.raises(ReplayInputError, match="not a stable AR"):
         SensorModel(noise_ar=(1.5,))
+
+
+def test_slow_noise_component_and_quiet_segment():
+    import pandas as pd
+
+    from replay.disturbance import quiet_segment
+    from replay.sensor import fit_slow_component
+
+    s = SensorModel(noise_std_m=2.3e-6, coloured_std_m=1.5e-6, coloured_corner_hz=5.0)
+    x = s.noise(200_000, np.random.default_rng(7), FS)
+    std_c, f_c = fit_slow_component(x, FS)
+    assert abs(std_c / 1.5e-6 - 1) < 0.05 and abs(f_c / 5.0 - 1) < 0.15
+    assert fit_slow_component(SensorModel(noise_std_m=2e-6).noise(50_000, np.random.default_rng(8)), FS) == (0.0, 0.0)
+    # robot still for 0.6 s, moves, stops at 2.0 s: the interval at the start is preferred
+    t = np.arange(0, 4.0, 1 / 500)
+    xm = np.clip(t - 0.6, 0, 1.4) * 0.1
+    robot = pd.DataFrame({"t": t, "tcp_pose_0": xm, "tcp_pose_1": 0 * t, "tcp_pose_2": 0 * t})
+    t0, t1 = quiet_segment(robot)
+    assert t0 == pytest.approx(0.05) and t1 == pytest.approx(0.55, abs=0.01)
+    late = robot.assign(tcp_pose_0=np.clip(t - 0.1, 0, 1.4) * 0.1)  # no still start: after the stop + ring-down
+    t0, t1 = quiet_segment(late)
+    assert t0 == pytest.approx(1.5 + 1.0, abs=0.01) and t1 == pytest.approx(3.998 - 0.05, abs=0.01)

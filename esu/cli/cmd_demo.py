@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from esu.cli._common import progress
-from esu.cli.cmd_validate import add_common_arguments, finish
+from esu.cli.cmd_validate import add_common_arguments, finish, timed_progress
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,15 +17,16 @@ def run(args: argparse.Namespace) -> int:
     from replay.files import load_spec
     from replay.pipeline import NamedLog, run_pipeline
 
+    say = timed_progress()
     infos = datasets.list()
     if not infos:
         raise ReplayDataError("no shipped datasets found (datasets/data/manifest.json); build them with "
                               "python -m datasets.build")
     logs = []
     for info in infos:
-        progress(f"loading dataset {info.name}")
+        say(f"loading dataset {info.name}")
         logs.append(NamedLog(info.name, datasets.load(info.name)))
     spec = load_spec(args.spec) if args.spec else None
     # the plant of the middle pose (b) of the path; esu validate would identify every run and keep the best fit
-    result = run_pipeline(logs, spec=spec, seed=args.seed, progress=progress, ident_names=["ident_open_pose_b"])
-    return finish(result, args, "ESU demo: shipped datasets")
+    result = run_pipeline(logs, spec=spec, seed=args.seed, progress=say, ident_names=["ident_open_pose_b"])
+    return finish(result, args, "ESU demo: shipped datasets", say)

@@ -22,15 +22,23 @@ def add_common_arguments(parser: argparse.ArgumentParser, default_report: str) -
     parser.add_argument("--json", action="store_true", help="print one JSON object per replayed run")
 
 
-def finish(result: Any, args: argparse.Namespace, title: str) -> int:
+def timed_progress():
+    """``progress`` with the elapsed time in front (long steps show how long they took)."""
+    import time
+
+    t0 = time.perf_counter()
+    return lambda message: progress(f"[{time.perf_counter() - t0:6.1f} s] {message}")
+
+
+def finish(result: Any, args: argparse.Namespace, title: str, say=progress) -> int:
     """Write the report and print the verdict table (or the JSON list)."""
     from replay.report import verdict_text, write_report
 
     if args.report:
         notes = [result.model_label, *result.notes, *(f"tuning: {s}" for s in result.tuning_steps)]
         path = write_report(args.report, result.runs, result.model, result.config, title=title,
-                            model_label=result.model_label, notes=notes, progress=progress)
-        progress(f"report: {path}")
+                            model_label=result.model_label, notes=notes, progress=say)
+        say(f"report: {path}")
     if args.json:
         print_json([{**r.summary(), "model": result.model_label} for r in result.runs])
         return 0
@@ -42,13 +50,13 @@ def finish(result: Any, args: argparse.Namespace, title: str) -> int:
     return 0
 
 
-def read_named(paths: Sequence[str]) -> list[Any]:
+def read_named(paths: Sequence[str], say=progress) -> list[Any]:
     from logging_io import read_log
     from replay.pipeline import NamedLog
 
     out = []
     for p in paths:
-        progress(f"reading {p}")
+        say(f"reading {p}")
         out.append(NamedLog(str(p), read_log(p)))
     return out
 
@@ -58,5 +66,6 @@ def run(args: argparse.Namespace) -> int:
     from replay.pipeline import run_pipeline
 
     spec = load_spec(args.spec) if args.spec else None
-    result = run_pipeline(read_named(args.logs), spec=spec, seed=args.seed, progress=progress)
-    return finish(result, args, "ESU validation report")
+    say = timed_progress()
+    result = run_pipeline(read_named(args.logs, say), spec=spec, seed=args.seed, progress=say)
+    return finish(result, args, "ESU validation report", say)
