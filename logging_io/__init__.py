@@ -7,6 +7,7 @@ The only package that imports ``mcap``. Write a run with :class:`LogWriter`, rea
 
 from logging_io.checks import PLAUSIBLE_RANGES, ChannelStats, CheckReport, Finding, run_checks
 from logging_io.errors import (
+    LogArgumentError,
     LogChannelError,
     LogDamagedError,
     LogError,
@@ -71,5 +72,6 @@ __all__ = [
     "LogSchemaError",
     "LogChannelError",
     "LogFrameError",
+    "LogArgumentError",
     "LogSalvageWarning",
 ]

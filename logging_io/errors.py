@@ -18,6 +18,7 @@ __all__ = [
     "LogSchemaError",
     "LogChannelError",
     "LogFrameError",
+    "LogArgumentError",
     "LogSalvageWarning",
 ]
 
@@ -52,6 +53,10 @@ class LogChannelError(LogError, LookupError):
 
 class LogFrameError(LogError, EsuValueError):
     """A frame handed to :class:`~logging_io.LogWriter` lacks columns or has bad values."""
+
+
+class LogArgumentError(LogError, EsuValueError):
+    """An argument of :func:`~logging_io.read_log` or :class:`~logging_io.LogWriter` is invalid."""
 
 
 class LogSalvageWarning(UserWarning):

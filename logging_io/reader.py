@@ -33,6 +33,7 @@ from logging_io.chunks import (
 )
 from logging_io.collect import RawCollector, SchemaCollector
 from logging_io.errors import (
+    LogArgumentError,
     LogChannelError,
     LogDamagedError,
     LogFileError,
@@ -295,6 +296,14 @@ def read_log(
     -------
     Log
     """
+    for name, value in (("start", start), ("end", end)):
+        if value is not None and (not isinstance(value, (int, float)) or isinstance(value, bool) or value != value):
+            raise LogArgumentError(f"read_log {name}: expected a number of seconds since the run's start or None; "
+                                   f"found {value!r}")
+    if start is not None and end is not None and not start < end:
+        raise LogArgumentError(f"read_log: expected start < end [s]; found start={start}, end={end}")
+    if not isinstance(max_chunk_bytes, int) or max_chunk_bytes < 1024:
+        raise LogArgumentError(f"read_log max_chunk_bytes: expected an integer >= 1024; found {max_chunk_bytes!r}")
     f, size = _open(path)
     with f:
         plan = _plan(f, size, max_chunk_bytes)

@@ -7,7 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from logging_io.errors import LogFileError, LogFrameError
+from logging_io.errors import LogArgumentError, LogFileError, LogFrameError
 from logging_io.frames import frame_to_records
 from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD, encode_record, normalise_config
 from logging_io.schema import (
@@ -101,9 +101,9 @@ class LogWriter:
             return self
         cfg = normalise_config(self.config)
         if not isinstance(self.chunk_size, int) or self.chunk_size < 1024:
-            raise LogFrameError(f"chunk_size: expected an integer >= 1024 bytes; found {self.chunk_size!r}")
+            raise LogArgumentError(f"chunk_size: expected an integer >= 1024 bytes; found {self.chunk_size!r}")
         if not (self.flush_interval_s > 0):
-            raise LogFrameError(f"flush_interval_s: expected a number > 0 [s]; found {self.flush_interval_s!r}")
+            raise LogArgumentError(f"flush_interval_s: expected a number > 0 [s]; found {self.flush_interval_s!r}")
         if self.truth is not None and not isinstance(self.truth, Mapping):
             raise LogFrameError(f"truth: expected a dict or None; found {type(self.truth).__name__}")
         config_record = encode_record(cfg)

@@ -13,6 +13,7 @@ from logging_io import (
     TOPIC_ROBOT,
     TOPIC_STABILIZER,
     TOPIC_TRUTH,
+    LogArgumentError,
     LogChannelError,
     LogFileError,
     LogFrameError,
@@ -105,6 +106,10 @@ def test_topics_and_time_window(tmp_path, frames):
     np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), frames[TOPIC_STABILIZER]["counter"][keep])
     with pytest.raises(LogChannelError, match="the log has"):
         read_log(p, topics=["/nope"])
+    with pytest.raises(LogArgumentError, match="start < end"):
+        read_log(p, start=2.0, end=1.0)
+    with pytest.raises(LogArgumentError, match="expected a number of seconds"):
+        read_log(p, start="1s")
 
 
 def test_time_order_across_channels(tmp_path, frames):
