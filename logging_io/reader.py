@@ -14,6 +14,7 @@ Paths, chosen per file and per chunk:
 from __future__ import annotations
 
 import io
+import numbers
 import os
 import struct
 import warnings
@@ -297,7 +298,7 @@ def read_log(
     Log
     """
     for name, value in (("start", start), ("end", end)):
-        if value is not None and (not isinstance(value, (int, float)) or isinstance(value, bool) or value != value):
+        if value is not None and (not isinstance(value, numbers.Real) or isinstance(value, bool) or value != value):
             raise LogArgumentError(f"read_log {name}: expected a number of seconds since the run's start or None; "
                                    f"found {value!r}")
     if start is not None and end is not None and not start < end:
