@@ -187,3 +187,18 @@ def write_mdf4(path: Path, stab: Mapping[str, np.ndarray], robot: Mapping[str, n
     mdf.save(str(path), overwrite=True)
     mdf.close()
     return path
+
+
+def crash_reader(path: object) -> None:
+    """Die like a C library reading a damaged file does (for the isolation test)."""
+    import os
+    import signal
+
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def failing_reader(path: object) -> None:
+    """Raise an importer error in the child (for the isolation test)."""
+    from logging_io.importers import UnknownUnitError
+
+    raise UnknownUnitError(f"no unit in {path}")

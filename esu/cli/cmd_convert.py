@@ -48,6 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "both files' absolute start times)")
     parser.add_argument("--strict", action="store_true",
                         help="write nothing when the log checks find errors (e.g. values implausible in SI: wrong units?)")
+    parser.add_argument("--no-isolate", action="store_true",
+                        help="read MAT/MDF files in this process (default: a child process, so a reader crashing "
+                             "on a damaged file gives an error instead of killing esu)")
     parser.add_argument("--dry-run", action="store_true", help="check and report, write nothing")
     parser.add_argument("--json", action="store_true", help="print the conversion record as JSON")
 
@@ -56,10 +59,12 @@ def run(args: argparse.Namespace) -> int:
     """Import ``args.source`` and write ``args.output``; prints a summary (or JSON)."""
     from esu.cli._common import print_json, progress
     from logging_io.importers import (
+        BINARY_FORMATS,
         ColumnMapping,
         ImportError_,
         ImportOptions,
         MappingError,
+        detect_format,
         import_file,
         write_imported,
     )
@@ -79,20 +84,22 @@ def run(args: argparse.Namespace) -> int:
         reader_options["decimal"] = args.decimal
     if args.variable:
         reader_options["variable"] = args.variable
+    isolate = not args.no_isolate and (args.format or detect_format(args.source)) in BINARY_FORMATS
     if args.list:
-        return _list(args, mapping if mapping.fields else None, reader_options)
+        return _list(args, mapping if mapping.fields else None, reader_options, isolate)
     if args.output is None and not args.dry_run:
         raise MappingError("expected an output file OUT.mcap (or --dry-run / --list); found none")
     progress(f"reading {args.source}")
     imported = import_file(args.source, format=args.format, mapping=mapping if mapping.fields else None,
-                           options=options, **reader_options)
+                           options=options, isolate=isolate, **reader_options)
     if args.robot:
         from logging_io.importers import combine
 
         progress(f"reading {args.robot}")
         robot_mapping = ColumnMapping.parse(args.robot_maps)
+        robot_isolate = not args.no_isolate and (args.robot_format or detect_format(args.robot)) in BINARY_FORMATS
         robot = import_file(args.robot, format=args.robot_format,
-                            mapping=robot_mapping if robot_mapping.fields else None)
+                            mapping=robot_mapping if robot_mapping.fields else None, isolate=robot_isolate)
         offset = None if args.robot_offset_s is None else int(round(args.robot_offset_s * 1e9))
         imported = combine(imported, robot, robot_offset_ns=offset)
     checks = imported.checks()
@@ -128,12 +135,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _list(args: argparse.Namespace, mapping: "ColumnMapping | None", reader_options: dict) -> int:
+def _list(args: argparse.Namespace, mapping: "ColumnMapping | None", reader_options: dict, isolate: bool) -> int:
     """``--list``: the source's signals and the field each would fill."""
     from esu.cli._common import print_json
     from logging_io.importers import list_signals
 
-    listing = list_signals(args.source, format=args.format, mapping=mapping, **reader_options)
+    listing = list_signals(args.source, format=args.format, mapping=mapping, isolate=isolate, **reader_options)
     if args.json:
         print_json(listing)
         return 0

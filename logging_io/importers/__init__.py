@@ -8,7 +8,7 @@ from logging_io.importers.assemble import assemble, effective_mapping
 from logging_io.importers.combine import combine
 from logging_io.importers.convert import convert, write_imported
 from logging_io.importers.csv_generic import read_csv
-from logging_io.importers.dispatch import FORMATS, detect_format, import_file, read_source
+from logging_io.importers.dispatch import BINARY_FORMATS, FORMATS, detect_format, import_file, read_source
 from logging_io.importers.dspace_mat import read_dspace_mat
 from logging_io.importers.errors import (
     ImportError_,
@@ -22,6 +22,7 @@ from logging_io.importers.errors import (
     UnknownFormatError,
     UnknownUnitError,
 )
+from logging_io.importers.isolation import run_isolated
 from logging_io.importers.listing import list_signals
 from logging_io.importers.mapping import ColumnMapping, FieldSource
 from logging_io.importers.mdf4 import read_mdf4
@@ -40,6 +41,8 @@ __all__ = [
     "read_source",
     "detect_format",
     "FORMATS",
+    "BINARY_FORMATS",
+    "run_isolated",
     "assemble",
     "effective_mapping",
     "read_csv",

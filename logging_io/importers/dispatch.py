@@ -10,6 +10,7 @@ from logging_io.importers.csv_generic import read_csv
 from logging_io.importers.delimited import table_suffix
 from logging_io.importers.dspace_mat import read_dspace_mat
 from logging_io.importers.errors import SourceFileError, UnknownFormatError
+from logging_io.importers.isolation import run_isolated
 from logging_io.importers.mapping import ColumnMapping
 from logging_io.importers.mdf4 import read_mdf4
 from logging_io.importers.options import ImportOptions
@@ -17,7 +18,7 @@ from logging_io.importers.record import ImportedLog
 from logging_io.importers.rtde_csv import looks_like_rtde, read_rtde_csv
 from logging_io.importers.source import SourceTable
 
-__all__ = ["FORMATS", "detect_format", "read_source", "import_file"]
+__all__ = ["FORMATS", "BINARY_FORMATS", "detect_format", "read_source", "import_file"]
 
 #: Format key -> reader ``(path) -> SourceTable``.
 FORMATS: Mapping[str, Callable[[Path], SourceTable]] = {
@@ -26,6 +27,9 @@ FORMATS: Mapping[str, Callable[[Path], SourceTable]] = {
     "dspace_mat": read_dspace_mat,
     "mdf4": read_mdf4,
 }
+
+#: Formats read by compiled libraries that were seen to crash on damaged files (isolate them).
+BINARY_FORMATS = ("dspace_mat", "mdf4")
 
 _TEXT_SUFFIXES = {".csv", ".txt", ".tsv", ".dat"}
 _MDF_MAGIC = b"MDF     "
@@ -78,6 +82,7 @@ def import_file(
     format: str | None = None,
     mapping: ColumnMapping | Mapping[str, Any] | None = None,
     options: ImportOptions | None = None,
+    isolate: bool = False,
     **reader_options: Any,
 ) -> ImportedLog:
     """Read a source file and map it onto the log schema (SI units), without writing anything.
@@ -92,7 +97,12 @@ def import_file(
         Schema field -> source column (see :class:`ColumnMapping`); overrides name matches.
     options
         Mode, geometry and start time the source cannot tell (:class:`ImportOptions`).
+    isolate
+        Run the import in a child process (:func:`~logging_io.importers.isolation.run_isolated`):
+        a reader library crashing on a damaged file becomes an :class:`UnknownFormatError`.
     """
+    if isolate:
+        return run_isolated(import_file, path, format=format, mapping=mapping, options=options, **reader_options)
     if mapping is not None and not isinstance(mapping, ColumnMapping):
         mapping = ColumnMapping.from_dict(mapping)
     return assemble(read_source(path, format, **reader_options), mapping, options)

@@ -64,7 +64,7 @@ def _load_v5(path: Path) -> dict[str, Any]:
 
     try:
         raw = scipy.io.loadmat(str(path), simplify_cells=True)
-    except (ValueError, TypeError, OSError, NotImplementedError) as exc:
+    except Exception as exc:  # noqa: BLE001 - scipy raises many types on damaged files
         raise UnknownFormatError(f"scipy cannot read {path.name!r} as MAT v5: {exc}") from exc
 
     def walk(v: Any) -> Any:

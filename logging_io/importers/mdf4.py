@@ -87,6 +87,36 @@ def _loader(p: Path, where: Mapping[str, tuple[int, int | None]]) -> Any:
     return load
 
 
+#: MDF4 channel types without bytes in the record (virtual master / virtual data channel).
+_VIRTUAL_CHANNEL_TYPES = (3, 6)
+
+
+def _check_layout(p: Path, g: int, grp: Any) -> None:
+    """Refuse a channel group whose declared layout is impossible (a damaged file).
+
+    asammdf trusts these numbers; a channel outside its record, or fewer data bytes than
+    ``cycles * record size``, made its compiled reader crash the process on damaged files.
+    """
+    cg = grp.channel_group
+    record = int(cg.samples_byte_nr)
+    for ch in grp.channels:
+        if int(ch.channel_type) in _VIRTUAL_CHANNEL_TYPES:
+            continue
+        end = int(ch.byte_offset) + (int(ch.bit_offset) + int(ch.bit_count) + 7) // 8
+        if end > record:
+            raise UnknownFormatError(
+                f"{p.name!r} is damaged: channel {ch.name!r} of group {g} ends at byte {end} of a {record}-byte "
+                f"record; expected every channel inside its record. Export or copy the file again"
+            )
+    need = int(cg.cycles_nr) * (record + int(cg.invalidation_bytes_nr))
+    have = sum(int(b.original_size) for b in grp.data_blocks)
+    if need > have:
+        raise UnknownFormatError(
+            f"{p.name!r} is damaged or truncated: group {g} declares {int(cg.cycles_nr)} records ({need} bytes) "
+            f"but its data blocks hold {have} bytes. Export or copy the file again"
+        )
+
+
 def read_mdf4(path: str | Path) -> SourceTable:
     """Read an MDF4 file's channel list into a lazy :class:`SourceTable`.
 
@@ -109,6 +139,7 @@ def read_mdf4(path: str | Path) -> SourceTable:
         where: dict[str, tuple[int, int | None]] = {}
         groups: list[dict[str, object]] = []
         for g, grp in enumerate(mdf.groups):
+            _check_layout(p, g, grp)
             master = mdf.masters_db.get(g)
             members = [i for i in range(len(grp.channels)) if i != master]
             if not members:
