@@ -26,7 +26,7 @@ class ChannelInfo:
     decoded: bool  # True: fields as columns (ESU schema or JSON); False: raw ``data`` bytes
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds DataFrames: compared by identity, not by value
 class Log:
     """A read log: one DataFrame per topic, the metadata and the checks.
 
