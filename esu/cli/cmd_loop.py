@@ -48,15 +48,19 @@ def run(args: argparse.Namespace) -> int:
     if args.robustness:
         from controller.robustness import evaluate_family, first_mass_where_robot_matters, mass_interaction_study, plant_family
 
-        progress("loop: robustness over the plant family (tau)")
+        progress("loop: robustness over the plant family (robot mode 9-21 Hz, zeta_p 0.005-0.02)")
         m0 = plant.tau.mass
-        rep = evaluate_family(config, plant_family((m0,), zeta_p=(0.005, 0.01, 0.02)), "tau")
-        study = mass_interaction_study(config, m0)
-        out["robustness"] = {
-            "family_at_design_mass": {
+        families = {}
+        for dof, scale in (("tau", 1.0), ("phi", plant.phi.mass / m0)):
+            rep = evaluate_family(config, plant_family((m0,), zeta_p=(0.005, 0.01, 0.02), inertia_scale=scale), dof)
+            families[dof] = {
                 "worst_gain_margin": rep.worst_gain_margin, "worst_phase_margin": rep.worst_phase_margin,
                 "worst_modulus_margin": rep.worst_modulus_margin, "unstable": rep.unstable,
-            },
+            }
+        progress("loop: robot interaction vs stabilized mass (tau)")
+        study = mass_interaction_study(config, m0)
+        out["robustness"] = {
+            "family_at_design_mass": families,
             "mass_study": [
                 {"mass_kg": s.mass_kg, "robot_free_modulus_margin": s.robot_free.modulus_margin,
                  "worst_modulus_margin": None if s.with_robot.worst_modulus_margin is None
@@ -90,10 +94,16 @@ def run(args: argparse.Namespace) -> int:
                   f"{'stable' if c['stable_implemented'] else 'UNSTABLE':<8}  peak {c['peak_db']:.1f} dB at {c['peak_hz']:.1f} Hz")
     if args.robustness:
         r = out["robustness"]
-        w = r["family_at_design_mass"]["worst_modulus_margin"]
-        if w is not None:
-            print(f"robustness (tau, robot mode 9-21 Hz, zeta_p 0.005-0.02): worst MM {w.margins.modulus_margin:.3f} "
-                  f"at robot {w.robot_f_hz} Hz, zeta_p {w.zeta_p}; unstable members: {len(r['family_at_design_mass']['unstable'])}")
+        for dof, fam in r["family_at_design_mass"].items():
+            w, g, ph = fam["worst_modulus_margin"], fam["worst_gain_margin"], fam["worst_phase_margin"]
+            if w is None:
+                print(f"robustness {dof}: every member of the family is unstable")
+                continue
+            print(f"robustness {dof} (robot mode 9-21 Hz, zeta_p 0.005-0.02, mass {m0:.3g} kg): worst MM "
+                  f"{w.margins.modulus_margin:.3f} at robot {w.robot_f_hz} Hz / zeta_p {w.zeta_p}; worst PM "
+                  f"{ph.margins.phase_margin_deg:.1f} deg at {ph.robot_f_hz} Hz / {ph.zeta_p}; worst GM "
+                  + ("-" if g is None else f"{g.margins.gain_margin_db:.2f} dB at {g.robot_f_hz} Hz / {g.zeta_p}")
+                  + f"; unstable members: {len(fam['unstable'])}")
         for s in r["mass_study"]:
             print(f"    mass {s['mass_kg']:>5} kg: MM free {s['robot_free_modulus_margin']:.3f}, worst with robot "
                   f"{'-' if s['worst_modulus_margin'] is None else format(s['worst_modulus_margin'], '.3f')}, "
