@@ -104,3 +104,27 @@ def test_cli_errors_are_one_clear_line(tmp_path, capsys, sim_logs):
     bad.write_text('{"max_abs_e_tau": 1}')
     rc = main(["validate", str(sim_logs["ident_open_pose_b"]), "--spec", str(bad), "--report", ""])
     assert rc == 2 and "unknown spec keys" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("pair", ["horizontal_003mps", "horizontal_1mps", "push"])
+def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
+    """Truth plant of the run + the controller that ran: |pred - truth| <= max(20 %, 3 µm) for max |e_tau|."""
+    datasets = pytest.importorskip("datasets")
+    from controller.config import ControllerConfig
+    from replay.disturbance import disturbance_from_log
+    from replay.predict import predict
+    from replay.validation import tolerance_um, validate_prediction
+    from sysid.model import PlantModel
+
+    try:
+        ref, stab = datasets.load(f"{pair}_reference"), datasets.load(f"{pair}_stabilized")
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"shipped dataset {pair} not available: {exc}")
+    model = PlantModel.from_dict(stab.truth["plant_model"])
+    dist = disturbance_from_log(ref, model, source=pair)
+    p = predict(dist, model, ControllerConfig.from_dict(stab.config["controller"]))
+    v = validate_prediction(p, stab, name=pair)
+    assert v.truth is not None
+    assert abs(v.deviation_um) <= tolerance_um(v.truth.max_abs), (p.stats["tau_true"].max_abs, v.truth.max_abs)
+    # the sensed RMS (noise floor included) agrees with the measured run's to 15 %
+    assert abs(v.predicted_sensed.rms / v.measured_sensed.rms - 1) < 0.15
