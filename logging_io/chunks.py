@@ -99,8 +99,11 @@ def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
         except ImportError:  # pragma: no cover - lz4 is a test extra
             raise ChunkDamage("lz4-compressed chunk but the lz4 package is not installed (pip install lz4)") from None
         try:
+            declared = lz4.frame.get_frame_info(data).get("content_size", 0)
+            if declared and declared != size:  # refuse before lz4 allocates what the frame declares
+                raise ChunkDamage(f"lz4 frame declares {declared} bytes, chunk header {size}")
             out = lz4.frame.decompress(data)
-        except RuntimeError as exc:
+        except (RuntimeError, ValueError) as exc:
             raise ChunkDamage(f"lz4 decompression failed: {exc}") from None
     elif ref.compression == "":
         out = data

@@ -41,7 +41,9 @@ def _foreign_file(path, frames, **writer_kw):
     {},  # chunked and fully indexed
     {"use_chunking": False},  # loose messages, no chunks
     {"index_types": __import__("mcap.writer", fromlist=["IndexType"]).IndexType.NONE},  # chunks, no indexes
-], ids=["indexed", "unchunked", "unindexed"])
+    {"compression": __import__("mcap.writer", fromlist=["CompressionType"]).CompressionType.LZ4},
+    {"compression": __import__("mcap.writer", fromlist=["CompressionType"]).CompressionType.NONE},
+], ids=["indexed", "unchunked", "unindexed", "lz4", "uncompressed"])
 def test_foreign_writer_files(tmp_path, writer_kw):
     frames = synthetic_frames(0.4, np.random.default_rng(4), truth=False)
     p = tmp_path / "foreign.mcap"
