@@ -91,3 +91,20 @@ def test_linear_and_indexed_paths_agree(tmp_path):
         linear = read_log(q)
     for topic, df in full.topics.items():
         assert df.equals(linear.topics[topic]), topic
+
+
+def test_channel_of_a_future_schema_version_is_refused(tmp_path):
+    from mcap.writer import Writer
+
+    from logging_io import LogSchemaError
+
+    p = tmp_path / "future.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="esu-toolkit 9")
+        sid = w.register_schema("esu_msgs/msg/StabilizerSample", "ros2msg", b"float64 new_field\n")
+        cid = w.register_channel(TOPIC_STABILIZER, "cdr", sid, {"schema_version": "2.1"})
+        w.add_message(cid, 1, b"\x00\x01\x00\x00" + bytes(8), 1, 0)
+        w.finish()
+    with pytest.raises(LogSchemaError, match="2.1 is not readable by this toolkit"):
+        read_log(p)
