@@ -54,6 +54,8 @@ def _check_magic(f: BinaryIO, size: int) -> None:
 
     f.seek(0)
     head = f.read(8)
+    if size == 0:
+        raise LogFormatError("expected an MCAP file; found an empty file (0 bytes). Was the recording started?")
     if head != _MAGIC:
         raise LogFormatError(
             f"expected an MCAP file (magic {_MAGIC!r}); found {head!r} at the start. "
