@@ -112,10 +112,10 @@ def _open(path: str | Path) -> tuple[Any, int]:
     return f, os.fstat(f.fileno()).st_size
 
 
-def _plan(f: Any, size: int, max_chunk_bytes: int) -> FilePlan:
+def _plan(f: Any, size: int, max_chunk_bytes: int, use_index: bool) -> FilePlan:
     damaged_summary: str | None = None
     try:
-        plan = scan_indexed(f, size)
+        plan = scan_indexed(f, size) if use_index else None
     except LogSchemaError:
         raise
     except Exception as exc:  # noqa: BLE001 - any summary failure: fall back to the linear walk
@@ -274,6 +274,7 @@ def read_log(
     salvage: bool = True,
     *,
     max_chunk_bytes: int = DEFAULT_MAX_CHUNK_BYTES,
+    use_index: bool = True,
 ) -> Log:
     """Read an MCAP log into one DataFrame per topic, with metadata and checks.
 
@@ -292,6 +293,9 @@ def read_log(
     max_chunk_bytes : int
         Largest uncompressed chunk accepted [bytes]; a chunk declaring more is refused before
         anything is allocated (:class:`LogSizeError` with ``salvage=False``, else skipped).
+    use_index : bool
+        True (default): use the summary and indexes when the file has usable ones. False: walk
+        the file record by record (what a crashed writer's file gets anyway).
 
     Returns
     -------
@@ -307,7 +311,7 @@ def read_log(
         raise LogArgumentError(f"read_log max_chunk_bytes: expected an integer >= 1024; found {max_chunk_bytes!r}")
     f, size = _open(path)
     with f:
-        plan = _plan(f, size, max_chunk_bytes)
+        plan = _plan(f, size, max_chunk_bytes, use_index)
         metadata = plan.metadata
         config = decode_record(CONFIG_RECORD, metadata[CONFIG_RECORD]) if CONFIG_RECORD in metadata else {}
         if config:

@@ -40,21 +40,26 @@ def test_conformance_corpus(conformance_dir):
     failures = []
     for path in files:
         expected = _expected(path)
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", LogSalvageWarning)  # an intact file must not need salvage
-            log = read_log(path)
-        got = {}
-        for topic, df in log.topics.items():
-            if len(df):
-                got[topic] = list(zip(df["log_time_ns"].tolist(), df["publish_time_ns"].tolist(),
-                                      df["sequence"].tolist(), df["data"].tolist()))
-        if got != expected:
-            failures.append((path.name, "messages"))
-        if log.checks.of_kind("salvage"):
-            failures.append((path.name, "salvage"))
-        # TenMessages has out-of-order log times [0,2,1,3,3,...]: the checks must say so
-        if "TenMessages" in path.name and not (log.checks.of_kind("time_order") and log.checks.of_kind("duplicate_time")):
-            failures.append((path.name, "time checks"))
+        for use_index in (True, False):  # through the summary where usable, and record by record
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", LogSalvageWarning)  # an intact file must not need salvage
+                log = read_log(path, use_index=use_index)
+            _compare(path, log, expected, failures)
         n_with_messages += bool(expected)
     assert failures == []
     assert n_with_messages == 154 + 74 + 154
+
+
+def _compare(path, log, expected, failures):
+    got = {}
+    for topic, df in log.topics.items():
+        if len(df):
+            got[topic] = list(zip(df["log_time_ns"].tolist(), df["publish_time_ns"].tolist(),
+                                  df["sequence"].tolist(), df["data"].tolist()))
+    if got != expected:
+        failures.append((path.name, "messages"))
+    if log.checks.of_kind("salvage"):
+        failures.append((path.name, "salvage"))
+    # TenMessages has out-of-order log times [0,2,1,3,3,...]: the checks must say so
+    if "TenMessages" in path.name and not (log.checks.of_kind("time_order") and log.checks.of_kind("duplicate_time")):
+        failures.append((path.name, "time checks"))
