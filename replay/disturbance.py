@@ -55,6 +55,9 @@ class Disturbance:
         Fitted white-jerk intensities per DOF [µm^2, µrad^2 per sample].
     source : str
         Name of the run it came from (for reports).
+    tool : ndarray, shape (N, 2), optional
+        The smoother's estimate of the tool's true ``[tau, phi]`` during the logged run
+        (``P u + w`` with free springs, ``d`` with blocked springs) [m, rad].
     """
 
     t: np.ndarray
@@ -65,6 +68,7 @@ class Disturbance:
     sensor: SensorModel
     q: tuple[float, float]
     source: str = ""
+    tool: np.ndarray | None = None
 
 
 def _dof_noise_var(sigma: float, d_m: float) -> tuple[float, float]:
@@ -113,6 +117,7 @@ def extract_disturbance(
         raise ReplayDataError("sensor readings hold NaN or inf; cut or fill the gaps (esu info shows them)")
     n = x.shape[0]
     y = np.c_[0.5 * (x[:, 0] + x[:, 1]), (x[:, 0] - x[:, 1]) / d_m]  # eq. (2)
+    y_u = np.zeros((n, 2))  # actuator response P u
     if not blocked:
         if u is None:
             u = np.zeros((n, 2))
@@ -121,7 +126,8 @@ def extract_disturbance(
             raise ReplayDataError(f"actuator forces of shape ({n}, 2), finite, expected; found {u.shape}")
         for j, dof in enumerate((model.tau, model.phi)):
             P = dof.to_discrete(fs_hz)
-            y[:, j] -= simulate_linear(P.A, P.B, P.C, P.D, u[:, j : j + 1])[:, 0]
+            y_u[:, j] = simulate_linear(P.A, P.B, P.C, P.D, u[:, j : j + 1])[:, 0]
+        y = y - y_u
     if sensor is None:
         sigma0 = float(np.mean([noise_floor_std(x[:, i], fs_hz) for i in range(2)]))
         sensor = SensorModel(noise_std_m=sigma0, quantization_m=estimate_quantization(x), source="PSD floor")
@@ -165,7 +171,8 @@ def extract_disturbance(
             source="innovations (smoother residuals)",
         )
     t = np.arange(n) / fs_hz
-    return Disturbance(t, w, dd, float(fs_hz), bool(blocked), sensor, (float(q[0]), float(q[1])), source)
+    tool = dd.copy() if blocked else y_u + w
+    return Disturbance(t, w, dd, float(fs_hz), bool(blocked), sensor, (float(q[0]), float(q[1])), source, tool)
 
 
 def run_geometry(config: Mapping[str, Any]) -> dict[str, Any]:

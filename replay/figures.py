@@ -57,6 +57,9 @@ def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: floa
         ax.plot(*envelope(v.t_measured, v.e_measured_sensed * 1e6), color="tab:orange", lw=0.6, alpha=0.7, label="measured run, sensors")
         if v.e_truth is not None:
             ax.plot(*envelope(v.t_measured[: v.e_truth.size], v.e_truth * 1e6), color="k", lw=0.7, label="measured run, truth")
+        if v.e_estimated is not None:
+            ax.plot(*envelope(v.t_estimated, v.e_estimated * 1e6), color="tab:purple", lw=0.6, alpha=0.8,
+                    label="measured run, true error (Kalman estimate)")
     ax.plot(*envelope(sig.t, -sig.y_true[:, 0] * 1e6), color="tab:blue", lw=0.8, label="predicted, true tool error")
     if limit_um:
         for s in (-1, 1):

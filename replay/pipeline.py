@@ -193,29 +193,36 @@ def run_pipeline(
     runs: list[RunResult] = []
     rng_seed = np.random.SeedSequence(seed)
     seeds = iter(rng_seed.spawn(3 * (len(groups["reference"]) + len(groups["stabilized"])) + 1))
-    paired: dict[str, Any] = {}
+    ref_dist: dict[str, Any] = {}
     for ref in groups["reference"]:
-        dist = disturbance_from_log(ref.log, model, source=ref.name, progress=say)
+        ref_dist[ref.name] = disturbance_from_log(ref.log, model, source=ref.name, progress=say)
+    ref_by_key = {pair_key(r): r for r in groups["reference"]}
+    stab_dist: dict[str, Any] = {}
+    for stab in groups["stabilized"]:
+        # a stabilized run hides the slow sensor noise: reuse the paired reference run's sensor model
+        ref = ref_by_key.get(pair_key(stab))
+        sensor = ref_dist[ref.name].sensor if ref is not None else None
+        stab_dist[stab.name] = disturbance_from_log(stab.log, model, source=stab.name, sensor=sensor, progress=say)
+    for ref in groups["reference"]:
+        dist = ref_dist[ref.name]
         stab = stab_by_key.get(pair_key(ref))
         if stab is not None:
-            paired[stab.name] = dist.sensor
             measured_cfg = _measured_controller(stab)
             say(f"replay: {ref.name} under the controller of {stab.name}")
             p = predict(dist, model, measured_cfg, spec=spec, rng=np.random.default_rng(next(seeds)))
-            v = validate_prediction(p, stab.log, name=stab.name)
+            v = validate_prediction(p, stab.log, name=stab.name, measured_estimate=stab_dist[stab.name])
             runs.append(RunResult(f"{ref.name} -> measured controller", p, v))
         say(f"replay: {ref.name} under the tuned controller")
         p = predict(dist, model, tuned_config, spec=spec, rng=np.random.default_rng(next(seeds)))
         runs.append(RunResult(f"{ref.name} -> tuned controller", p, None))
     for stab in groups["stabilized"]:
-        # a stabilized run hides the slow sensor noise: reuse the paired reference run's sensor model
-        dist = disturbance_from_log(stab.log, model, source=stab.name, sensor=paired.get(stab.name), progress=say)
+        dist = stab_dist[stab.name]
         cfg = _measured_controller(stab)
         say(f"replay: {stab.name} (Kalman-reconstructed disturbance) under its own controller")
         p = predict(dist, model, cfg, spec=spec, rng=np.random.default_rng(next(seeds)))
-        v = validate_prediction(p, stab.log, name=stab.name)
+        v = validate_prediction(p, stab.log, name=stab.name, measured_estimate=dist)
         runs.append(RunResult(f"{stab.name} (Kalman) -> measured controller", p, v))
-        if stab.name not in paired:
+        if pair_key(stab) not in ref_by_key:
             p = predict(dist, model, tuned_config, spec=spec, rng=np.random.default_rng(next(seeds)))
             runs.append(RunResult(f"{stab.name} (Kalman) -> tuned controller", p, None))
     return PipelineResult(runs, model, label, tuned_config, steps, notes)

@@ -54,6 +54,7 @@ VERDICT_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("rms_force_n", "RMS F [N]", ".2f"),
     ("saturation_s", "saturated [s]", ".3f"),
     ("measured_max_abs_e_tau_um", "measured max sensed [µm]", ".2f"),
+    ("measured_estimated_max_abs_e_tau_um", "measured max true, Kalman est. [µm]", ".2f"),
     ("truth_max_abs_e_tau_um", "truth max [µm]", ".2f"),
     ("prediction_deviation_percent", "pred - truth [%]", "+.1f"),
 )

@@ -44,6 +44,9 @@ class Validation:
         ``e_tau`` as the measured run's sensors show it [µm].
     truth : ErrorStats or None
         The measured run's true ``e_tau`` (simulated runs only) [µm].
+    estimated : ErrorStats or None
+        The measured run's true ``e_tau`` as the Kalman smoother estimates it from its sensors and
+        currents (the comparison a rig without truth can make) [µm].
     f_hz : (M,) and the PSDs [m^2/Hz] of each error: ``psd_predicted_true``, ``psd_predicted_sensed``,
         ``psd_measured_sensed``, ``psd_truth`` (or None).
     """
@@ -53,6 +56,7 @@ class Validation:
     predicted_sensed: ErrorStats
     measured_sensed: ErrorStats
     truth: ErrorStats | None
+    estimated: ErrorStats | None
     f_hz: np.ndarray
     psd_predicted_true: np.ndarray
     psd_predicted_sensed: np.ndarray
@@ -61,6 +65,8 @@ class Validation:
     t_measured: np.ndarray
     e_measured_sensed: np.ndarray
     e_truth: np.ndarray | None
+    t_estimated: np.ndarray | None = None
+    e_estimated: np.ndarray | None = None
 
     @property
     def deviation_um(self) -> float | None:
@@ -83,6 +89,9 @@ class Validation:
             "predicted_sensed_max_abs_e_tau_um": self.predicted_sensed.max_abs,
             "predicted_sensed_rms_e_tau_um": self.predicted_sensed.rms,
         }
+        if self.estimated is not None:
+            out["measured_estimated_max_abs_e_tau_um"] = self.estimated.max_abs
+            out["measured_estimated_rms_e_tau_um"] = self.estimated.rms
         if self.truth is not None:
             out.update({
                 "truth_max_abs_e_tau_um": self.truth.max_abs,
@@ -95,11 +104,14 @@ class Validation:
         return out
 
 
-def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str = "") -> Validation:
+def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str = "",
+                        measured_estimate: Any = None) -> Validation:
     """Compare ``prediction`` with a measured stabilized run (:class:`logging_io.Log`).
 
     The measured sensed error is ``-Phi [x_l, x_r]`` (setpoints from the log); the truth is the
-    ``/esu/truth`` channel's ``e_tau`` when present.
+    ``/esu/truth`` channel's ``e_tau`` when present. ``measured_estimate`` (the
+    :class:`replay.Disturbance` extracted from the measured run) adds the smoother's estimate of
+    that run's true error.
     """
     df = measured_log.stabilizer
     cfg = measured_log.config
@@ -124,6 +136,11 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
         kt = tt >= t[0] + settle
         e_truth = np.asarray(tr["e_tau"], float)[kt]
         truth_stats = error_stats(tt[kt], e_truth)
+    est_stats = te = e_est = None
+    if measured_estimate is not None and measured_estimate.tool is not None:
+        ke = measured_estimate.t >= settle
+        te, e_est = measured_estimate.t[ke], -measured_estimate.tool[ke, 0]
+        est_stats = error_stats(te, e_est)
     sig = prediction.signals
     kp = sig.t >= settle
     e_pt = -sig.y_true[kp, 0]
@@ -138,6 +155,7 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
         predicted_sensed=prediction.stats["tau_sensed"],
         measured_sensed=error_stats(t[keep], e_meas[keep]),
         truth=truth_stats,
+        estimated=est_stats,
         f_hz=f,
         psd_predicted_true=p_pt,
         psd_predicted_sensed=p_ps,
@@ -146,4 +164,6 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
         t_measured=t[keep],
         e_measured_sensed=e_meas[keep],
         e_truth=e_truth,
+        t_estimated=te,
+        e_estimated=e_est,
     )

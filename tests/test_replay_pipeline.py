@@ -123,8 +123,12 @@ def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
     model = PlantModel.from_dict(stab.truth["plant_model"])
     dist = disturbance_from_log(ref, model, source=pair)
     p = predict(dist, model, ControllerConfig.from_dict(stab.config["controller"]))
-    v = validate_prediction(p, stab, name=pair)
+    est = disturbance_from_log(stab, model, sensor=dist.sensor, source=pair)  # Kalman over the measured run
+    v = validate_prediction(p, stab, name=pair, measured_estimate=est)
     assert v.truth is not None
     assert abs(v.deviation_um) <= tolerance_um(v.truth.max_abs), (p.stats["tau_true"].max_abs, v.truth.max_abs)
+    # what a rig without truth can compare with: the smoother's estimate of the run's true error
+    # (it cannot see the tool following slow sensor noise, so its RMS runs up to ~25 % low)
+    assert abs(v.estimated.max_abs - v.truth.max_abs) <= tolerance_um(v.truth.max_abs)
     # the sensed RMS (noise floor included) agrees with the measured run's to 15 %
     assert abs(v.predicted_sensed.rms / v.measured_sensed.rms - 1) < 0.15
