@@ -65,10 +65,18 @@ class SchemaCollector:
             self.n += k
 
     def frame(self, t0: int) -> pd.DataFrame:
-        """The DataFrame (columns share memory with the collected arrays where possible)."""
-        cols = {c: a[: self.n] for c, a in self._cols.items()}
+        """The DataFrame (columns share memory with the collected arrays where possible; call once)."""
         if self._extra:
-            cols = {c: np.concatenate([cols[c], *[e[c] for e in self._extra]]) for c in cols}
+            # join column by column, dropping each old column as soon as it is copied, so the
+            # peak overhead is one column plus the extra rows, not a second copy of everything
+            cols = {}
+            for c in list(self._cols):
+                main = self._cols.pop(c)
+                cols[c] = np.concatenate([main[: self.n], *[e.pop(c) for e in self._extra]])
+                del main
+            self._extra = []
+        else:
+            cols = {c: a[: self.n] for c, a in self._cols.items()}
         lt = cols["log_time_ns"]
         t = np.empty(lt.shape[0], np.float64)
         np.multiply(lt - t0, 1e-9, out=t)  # t = (log_time - start) [s]

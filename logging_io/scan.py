@@ -244,7 +244,10 @@ def _next_chunk(f: BinaryIO, start: int, size: int) -> int | None:
 
 
 def _iter_top_level(f: BinaryIO, pos: int, size: int, max_record_bytes: int):
-    """Yield ``(start, opcode, body)`` of the top-level records from ``pos`` on.
+    """Yield ``(start, opcode, body, length)`` of the top-level records from ``pos`` on.
+
+    For a Chunk record ``body`` is only its header (times, sizes, CRC, compression, records
+    length); the file position is moved past its records.
 
     Raises ``EOFError`` on a record cut off by the end of the file and ``ValueError`` on a
     record longer than ``max_record_bytes`` (a damaged length field).
@@ -259,20 +262,24 @@ def _iter_top_level(f: BinaryIO, pos: int, size: int, max_record_bytes: int):
             raise ValueError(f"record at byte {pos} (opcode {opcode:#04x}) declares {length} bytes")
         if pos + 9 + length > size:
             raise EOFError(f"record at byte {pos} (opcode {opcode:#04x}, {length} bytes) cut off by the end of the file")
-        body = f.read(length)
-        yield pos, opcode, body
+        if opcode == 0x06:  # a chunk: only its header now; the records are read when decoded
+            body = f.read(min(length, 40 + 64))
+            f.seek(pos + 9 + length)
+        else:
+            body = f.read(length)
+        yield pos, opcode, body, length
         pos += 9 + length
 
 
-def _parse_chunk(start: int, body: bytes) -> ChunkRef:
+def _parse_chunk(start: int, body: bytes, length: int) -> ChunkRef:
     t0, t1, usize, crc, clen = struct.unpack_from("<QQQII", body, 0)
     comp = body[32:32 + clen].decode("utf-8")
     (rlen,) = struct.unpack_from("<Q", body, 32 + clen)
-    data = body[40 + clen:40 + clen + rlen]
-    if len(data) != rlen:
+    if 40 + clen + rlen > length:
         raise ValueError(f"chunk at byte {start}: records length {rlen} overruns the record")
+    # the records are read again when decoded (read_chunk_data), so the walk holds no chunk data
     return ChunkRef(start_time=t0, end_time=t1, uncompressed_size=usize, uncompressed_crc=crc, compression=comp,
-                    compressed_size=rlen, file_offset=start, data=data)
+                    compressed_size=rlen, file_offset=start, data=None)
 
 
 def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
@@ -294,10 +301,10 @@ def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
         good_end = pos
         last: ChunkRef | None = None
         try:
-            for start, opcode, body in _iter_top_level(f, pos, size, max_record_bytes):
-                good_end = start + 9 + len(body)
+            for start, opcode, body, length in _iter_top_level(f, pos, size, max_record_bytes):
+                good_end = start + 9 + length
                 if opcode == 0x06:
-                    last = _parse_chunk(start, body)
+                    last = _parse_chunk(start, body, length)
                     plan.chunks.append(last)
                 elif opcode == 0x07:
                     if last is not None:
