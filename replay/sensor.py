@@ -236,7 +236,10 @@ def fit_slow_component(x: np.ndarray, fs_hz: float, max_lag_s: float = 0.1) -> t
     x = x - x.mean(axis=0)
     n = x.shape[0]
     max_lag = max(4, min(int(max_lag_s * fs_hz), n // 4))
-    r = np.array([np.mean(np.sum(x[: n - k] * x[k:], axis=1)) / x.shape[1] for k in range(1, max_lag + 1)])
+    # autocovariance r(k) = mean over sensors of sum_i x[i] x[i+k] / n, via FFT (zero-padded)
+    spec = np.fft.rfft(x, n=2 * n, axis=0)
+    acov = np.fft.irfft(np.abs(spec) ** 2, axis=0)[: max_lag + 1].mean(axis=1) / n
+    r = acov[1:]
     # no slow part unless r(1) stands out of the estimate's scatter (std about r(0)/sqrt(n m))
     r0 = float(np.mean(x**2))
     if r[0] < 4.0 * r0 / math.sqrt(x.size):
