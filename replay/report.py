@@ -33,8 +33,7 @@ class RunResult:
 
     def summary(self) -> dict[str, Any]:
         """The replay summary, with the validation keys when there is one."""
-        out = {"run": self.name, **self.prediction.summary()}
-        out["run"] = self.name
+        out = {**self.prediction.summary(), "run": self.name}
         if self.validation is not None:
             out.update(self.validation.summary())
         return out

@@ -35,7 +35,7 @@ def finish(result: Any, args: argparse.Namespace, title: str, say=progress) -> i
     from replay.report import verdict_text, write_report
 
     if args.report:
-        notes = [result.model_label, *result.notes, *(f"tuning: {s}" for s in result.tuning_steps)]
+        notes = [*result.notes, *(f"tuning: {s}" for s in result.tuning_steps)]
         path = write_report(args.report, result.runs, result.model, result.config, title=title,
                             model_label=result.model_label, notes=notes, progress=say)
         say(f"report: {path}")
