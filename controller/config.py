@@ -25,6 +25,7 @@ SCHEMA_VERSION = "1.0"
 
 _DISCRETIZATIONS = ("tustin", "zoh")
 _THERMAL_ACTIONS = ("flag", "limit")
+_TRANSFERS = ("integrator", "ramp")
 
 
 def _finite(name: str, value: Any, *, minimum: float | None = None, strict: bool = False) -> float:
@@ -118,7 +119,13 @@ class ControllerConfig:
     thermal_action : {"flag", "limit"}
         What the monitor does above ``f_rms_n``: only flag, or also limit each actuator to ``f_rms_n``.
     ramp_time_s : float
-        Disable ramps the output linearly to zero over this time [s] (0: immediately).
+        Length [s] of the enable/disable ramps (0: immediate).
+    transfer : {"integrator", "ramp"}
+        Bumpless transfer. ``"integrator"``: on enable the full controller starts at once with its
+        integrator set so that the output continues from the current value; on disable the
+        controller is cut at once and its last output ramps linearly to zero over ``ramp_time_s``.
+        ``"ramp"``: the controller output is scaled by a factor ramping 0 -> 1 (enable) or
+        1 -> 0 (disable) over ``ramp_time_s`` (passes through reduced loop gains).
     """
 
     tau: DofControllerParams
@@ -134,6 +141,7 @@ class ControllerConfig:
     discretization: str = "tustin"
     thermal_action: str = "flag"
     ramp_time_s: float = 0.01
+    transfer: str = "integrator"
 
     def __post_init__(self) -> None:
         for name in ("tau", "phi"):
@@ -155,6 +163,8 @@ class ControllerConfig:
         object.__setattr__(self, "delay_samples", int(self.delay_samples))
         if self.discretization not in _DISCRETIZATIONS:
             raise ConfigError(f"discretization must be one of {_DISCRETIZATIONS}; found {self.discretization!r}")
+        if self.transfer not in _TRANSFERS:
+            raise ConfigError(f"transfer must be one of {_TRANSFERS}; found {self.transfer!r}")
         if self.thermal_action not in _THERMAL_ACTIONS:
             raise ConfigError(f"thermal_action must be one of {_THERMAL_ACTIONS}; found {self.thermal_action!r}")
         if self.f_rms_n > self.f_peak_n:

@@ -52,6 +52,9 @@ def matrices_to_dict(m: StabilizerMatrices) -> dict[str, Any]:
         "thermal_a": m.thermal_a,
         "thermal_limit": bool(m.thermal_limit),
         "ramp_step": m.ramp_step,
+        "transfer_integrator": bool(m.transfer_integrator),
+        "u_limit": m.u_limit.tolist(),
+        "integrator_active": [bool(v) for v in m.integrator_active],
         "delay_samples": m.delay_samples,
         "integrator_state": m.integrator_state,
     }
@@ -63,6 +66,8 @@ typedef struct {
     double delay[ESU_CTRL_DELAY_BUF][2];        /* forces [N] waiting to be output, oldest first */
     double p[2];                                /* thermal monitor: mean of F^2 [N^2] */
     double alpha;                               /* output scale 0..1 (enable/disable ramp) */
+    double hold[2];                             /* forces [N] frozen at disable (integrator transfer) */
+    double f_last[2];                           /* forces [N] computed at the previous sample */
     int enabled;
     unsigned long n_saturated, n_overload;
 } esu_ctrl_state;
@@ -74,6 +79,8 @@ static inline void esu_ctrl_init(esu_ctrl_state *s, int enabled)
     for (j = 0; j < 2; ++j) {
         for (i = 0; i < ESU_CTRL_NX; ++i) s->x[j][i] = 0.0;
         s->p[j] = 0.0;
+        s->hold[j] = 0.0;
+        s->f_last[j] = 0.0;
     }
     for (i = 0; i < ESU_CTRL_DELAY_BUF; ++i) { s->delay[i][0] = 0.0; s->delay[i][1] = 0.0; }
     s->alpha = enabled ? 1.0 : 0.0;
@@ -88,7 +95,7 @@ static inline void esu_ctrl_step(esu_ctrl_state *s, double x_l, double x_r, doub
 {
     double y[2], r[2], e[2], u[2], f_cmd[2], f_sat[2], u_sat[2], f_out[2], out[2], x_new[2][ESU_CTRL_NX];
     double lim, acc, f2 = ESU_CTRL_F_RMS_N * ESU_CTRL_F_RMS_N;
-    int i, j, m, any_sat = 0, any_over = 0;
+    int i, j, m, any_sat = 0, any_over = 0, applied;
     for (j = 0; j < 2; ++j)                                   /* eq. 2: y = Phi [x_l, x_r] */
         y[j] = ESU_CTRL_SENSOR[j][0] * x_l + ESU_CTRL_SENSOR[j][1] * x_r;
     r[0] = tau_d; r[1] = phi_d;
@@ -98,6 +105,25 @@ static inline void esu_ctrl_step(esu_ctrl_state *s, double x_l, double x_r, doub
         for (i = 0; i < ESU_CTRL_NX; ++i) acc += ESU_CTRL_C[j][i] * s->x[j][i];
         u[j] = acc + ESU_CTRL_D[j][0] * r[j] + ESU_CTRL_D[j][1] * y[j];
     }
+    if (ESU_CTRL_TRANSFER_INTEGRATOR) {                       /* bumpless transfer */
+        if (s->enabled) {
+            if (s->alpha < 1.0) {                             /* start at the current output */
+                double t0 = s->alpha * s->hold[0], t1 = s->alpha * s->hold[1], t_j, xi;
+                for (j = 0; j < 2; ++j) if (ESU_CTRL_I_ACTIVE[j]) {
+                    t_j = ESU_CTRL_ALLOC_INV[j][0] * t0 + ESU_CTRL_ALLOC_INV[j][1] * t1;
+                    xi = s->x[j][ESU_CTRL_II] + (t_j - u[j]);
+                    xi = xi < -ESU_CTRL_U_LIMIT[j] ? -ESU_CTRL_U_LIMIT[j] : (xi > ESU_CTRL_U_LIMIT[j] ? ESU_CTRL_U_LIMIT[j] : xi);
+                    u[j] = u[j] + (xi - s->x[j][ESU_CTRL_II]);
+                    s->x[j][ESU_CTRL_II] = xi;
+                }
+            }
+            s->alpha = 1.0;
+        } else {                                              /* cut; ramp the last output down */
+            if (s->alpha >= 1.0) { s->hold[0] = s->f_last[0]; s->hold[1] = s->f_last[1]; }
+            s->alpha -= ESU_CTRL_RAMP_STEP; if (s->alpha < 0.0) s->alpha = 0.0;
+        }
+    } else if (s->enabled) { s->alpha += ESU_CTRL_RAMP_STEP; if (s->alpha > 1.0) s->alpha = 1.0; }
+    else { s->alpha -= ESU_CTRL_RAMP_STEP; if (s->alpha < 0.0) s->alpha = 0.0; }
     for (i = 0; i < 2; ++i) f_cmd[i] = ESU_CTRL_ALLOC[i][0] * u[0] + ESU_CTRL_ALLOC[i][1] * u[1];
     for (i = 0; i < 2; ++i) {                                 /* per-actuator saturation */
         lim = (ESU_CTRL_THERMAL_LIMIT && s->p[i] > f2) ? ESU_CTRL_F_RMS_N : ESU_CTRL_F_PEAK_N;
@@ -114,12 +140,12 @@ static inline void esu_ctrl_step(esu_ctrl_state *s, double x_l, double x_r, doub
     if (any_sat)                                              /* anti-windup: conditional integration */
         for (j = 0; j < 2; ++j)
             if ((u[j] - u_sat[j]) * e[j] > 0.0) x_new[j][ESU_CTRL_II] = s->x[j][ESU_CTRL_II];
-    if (s->enabled) { s->alpha += ESU_CTRL_RAMP_STEP; if (s->alpha > 1.0) s->alpha = 1.0; }
-    else { s->alpha -= ESU_CTRL_RAMP_STEP; if (s->alpha < 0.0) s->alpha = 0.0; }
-    if (s->alpha == 0.0) { x_new[0][ESU_CTRL_II] = 0.0; x_new[1][ESU_CTRL_II] = 0.0; }
+    applied = ESU_CTRL_TRANSFER_INTEGRATOR ? s->enabled : (s->alpha > 0.0);
+    if (!applied) { x_new[0][ESU_CTRL_II] = 0.0; x_new[1][ESU_CTRL_II] = 0.0; }
     for (j = 0; j < 2; ++j) for (i = 0; i < ESU_CTRL_NX; ++i) s->x[j][i] = x_new[j][i];
     for (i = 0; i < 2; ++i) {                                 /* thermal monitor on the applied force */
-        f_out[i] = s->alpha * f_sat[i];
+        f_out[i] = (ESU_CTRL_TRANSFER_INTEGRATOR && !s->enabled) ? s->alpha * s->hold[i] : s->alpha * f_sat[i];
+        s->f_last[i] = f_out[i];
         s->p[i] = ESU_CTRL_THERMAL_A * s->p[i] + (1.0 - ESU_CTRL_THERMAL_A) * f_out[i] * f_out[i];
         if (s->p[i] > f2) any_over = 1;
     }
@@ -130,7 +156,7 @@ static inline void esu_ctrl_step(esu_ctrl_state *s, double x_l, double x_r, doub
     } else { out[0] = f_out[0]; out[1] = f_out[1]; }
     i_des[0] = out[0] / ESU_CTRL_KF[0];
     i_des[1] = out[1] / ESU_CTRL_KF[1];
-    if (any_sat && s->alpha > 0.0) s->n_saturated++;
+    if (any_sat && applied) s->n_saturated++;
     if (any_over) s->n_overload++;
     if (saturated) *saturated = any_sat;
     if (overload) *overload = any_over;
@@ -167,6 +193,7 @@ def c_header(config: ControllerConfig, *, guard: str = "ESU_CONTROLLER_H") -> st
         f"#define ESU_CTRL_THERMAL_A {_lit(m.thermal_a)}",
         f"#define ESU_CTRL_THERMAL_LIMIT {1 if m.thermal_limit else 0}",
         f"#define ESU_CTRL_RAMP_STEP {_lit(m.ramp_step)}",
+        f"#define ESU_CTRL_TRANSFER_INTEGRATOR {1 if m.transfer_integrator else 0}",
         "",
         f"static const double ESU_CTRL_A[2][{m.A.shape[1]}][{m.A.shape[2]}] = {_arr(m.A)};",
         f"static const double ESU_CTRL_B[2][{m.B.shape[1]}][2] = {_arr(m.B)};",
@@ -176,6 +203,8 @@ def c_header(config: ControllerConfig, *, guard: str = "ESU_CONTROLLER_H") -> st
         f"static const double ESU_CTRL_ALLOC[2][2] = {_arr(m.alloc)};",
         f"static const double ESU_CTRL_ALLOC_INV[2][2] = {_arr(m.alloc_inv)};",
         f"static const double ESU_CTRL_KF[2] = {_arr(m.kf)};",
+        f"static const double ESU_CTRL_U_LIMIT[2] = {_arr(m.u_limit)};",
+        f"static const int ESU_CTRL_I_ACTIVE[2] = {{{int(m.integrator_active[0])}, {int(m.integrator_active[1])}}};",
         _STEP,
         f"#endif /* {guard} */",
         "",

@@ -20,11 +20,12 @@ __all__ = ["run_stabilizer_kernel", "run_stabilizer"]
 @numba.njit(cache=True)
 def run_stabilizer_kernel(
     A, B, C, D, sensor, alloc, alloc_inv, kf, f_peak, f_rms, thermal_a, thermal_limit, ramp_step, ii,
-    x, delay, p, alpha, enabled,
+    transfer_integrator, u_limit, integrator_active,
+    x, delay, p, hold, f_last, alpha, enabled,
     x_l, x_r, tau_d, phi_d, enable,
     i_out, sat_out, over_out,
 ):  # pragma: no cover - compiled
-    """Run ``N`` samples; the state ``x (2, 3)``, ``delay (n, 2)``, ``p (2,)`` is updated in place.
+    """Run ``N`` samples; the state ``x (2, 3)``, ``delay (n, 2)``, ``p, hold, f_last (2,)`` is updated in place.
 
     ``enable (N,)`` (uint8) switches the controller per sample; ``alpha`` is the output scale at
     entry. Fills ``i_out (N, 2)`` [A], ``sat_out (N,)`` and ``over_out (N,)`` (uint8: any actuator
@@ -55,6 +56,28 @@ def run_stabilizer_kernel(
             for i in range(nk):
                 acc += C[j, i] * x[j, i]
             u[j] = acc + D[j, 0] * r[j] + D[j, 1] * y[j]
+        if transfer_integrator:
+            if enabled:
+                if alpha < 1.0:  # bumpless start: the integrator takes up the difference
+                    t0 = alpha * hold[0]
+                    t1 = alpha * hold[1]
+                    for j in range(2):
+                        if integrator_active[j]:
+                            t_j = alloc_inv[j, 0] * t0 + alloc_inv[j, 1] * t1
+                            xi = min(max(x[j, ii] + (t_j - u[j]), -u_limit[j]), u_limit[j])
+                            u[j] = u[j] + (xi - x[j, ii])
+                            x[j, ii] = xi
+                alpha = 1.0
+            else:
+                if alpha >= 1.0:
+                    hold[0] = f_last[0]
+                    hold[1] = f_last[1]
+                alpha = max(0.0, alpha - ramp_step)
+        else:
+            if enabled:
+                alpha = min(1.0, alpha + ramp_step)
+            else:
+                alpha = max(0.0, alpha - ramp_step)
         for i in range(2):
             f_cmd[i] = alloc[i, 0] * u[0] + alloc[i, 1] * u[1]
         any_sat = False
@@ -75,11 +98,8 @@ def run_stabilizer_kernel(
             for j in range(2):
                 if (u[j] - u_sat[j]) * e[j] > 0.0:
                     x_new[j, ii] = x[j, ii]
-        if enabled:
-            alpha = min(1.0, alpha + ramp_step)
-        else:
-            alpha = max(0.0, alpha - ramp_step)
-        if alpha == 0.0:
+        applied = enabled if transfer_integrator else alpha > 0.0
+        if not applied:
             x_new[0, ii] = 0.0
             x_new[1, ii] = 0.0
         for j in range(2):
@@ -87,7 +107,11 @@ def run_stabilizer_kernel(
                 x[j, i] = x_new[j, i]
         any_over = False
         for i in range(2):
-            fo = alpha * f_sat[i]
+            if transfer_integrator and not enabled:
+                fo = alpha * hold[i]
+            else:
+                fo = alpha * f_sat[i]
+            f_last[i] = fo
             p[i] = thermal_a * p[i] + (1.0 - thermal_a) * fo * fo
             if p[i] > f_rms * f_rms:
                 any_over = True
@@ -104,7 +128,7 @@ def run_stabilizer_kernel(
             delay[n_d - 1, 1] = f_sat[1]
         i_out[k, 0] = out[0] / kf[0]
         i_out[k, 1] = out[1] / kf[1]
-        sat_out[k] = 1 if (any_sat and alpha > 0.0) else 0
+        sat_out[k] = 1 if (any_sat and applied) else 0
         over_out[k] = 1 if any_over else 0
     return alpha
 
@@ -140,14 +164,15 @@ def run_stabilizer(
     if enable is None:
         enable = np.full(N, 1 if state.enabled else 0, dtype=np.uint8)
     enable = np.ascontiguousarray(np.broadcast_to(enable, (N,)), dtype=np.uint8)
-    x, delay, p = state.arrays()
+    x, delay, p, hold, f_last = state.arrays()
     i_out = np.zeros((N, 2))
     sat = np.zeros(N, dtype=np.uint8)
     over = np.zeros(N, dtype=np.uint8)
     alpha = run_stabilizer_kernel(
         m.A, m.B, m.C, m.D, m.sensor, m.alloc, m.alloc_inv, m.kf, m.f_peak_n, m.f_rms_n, m.thermal_a,
         m.thermal_limit, m.ramp_step, m.integrator_state,
-        x, delay, p, float(state.alpha), bool(state.enabled),
+        bool(m.transfer_integrator), m.u_limit, m.integrator_active,
+        x, delay, p, hold, f_last, float(state.alpha), bool(state.enabled),
         x_l, x_r, tau_d, phi_d, enable, i_out, sat, over,
     )
     new = StabilizerState(
@@ -155,5 +180,6 @@ def run_stabilizer(
         delay=tuple((float(a), float(b)) for a, b in delay),
         p=(float(p[0]), float(p[1])), alpha=float(alpha), enabled=bool(enable[-1]) if N else state.enabled,
         n_saturated=state.n_saturated + int(sat.sum()), n_overload=state.n_overload + int(over.sum()),
+        hold=(float(hold[0]), float(hold[1])), f_last=(float(f_last[0]), float(f_last[1])),
     )
     return new, i_out, sat.astype(bool), over.astype(bool)

@@ -45,6 +45,13 @@ class StabilizerMatrices:
         Limit to ``f_rms_n`` while the monitor reads above it.
     ramp_step : float
         Output-scale change per sample during an enable/disable ramp (1: immediate).
+    transfer_integrator : bool
+        Bumpless transfer by integrator initialisation (``transfer == "integrator"``), else by ramp.
+    u_limit : ndarray, shape (2,)
+        Largest generalized force per DOF the saturated actuators can give (``|alloc_inv| @ f_peak``);
+        the integrator initialisation at enable is clamped to it.
+    integrator_active : ndarray of bool, shape (2,)
+        Whether each DOF has an I part (``ki > 0``).
     delay_samples : int
     dt : float
         Sample time [s].
@@ -68,14 +75,19 @@ class StabilizerMatrices:
     delay_samples: int
     dt: float
     integrator_state: int = INTEGRATOR_STATE
+    transfer_integrator: bool = True
+    u_limit: np.ndarray = None  # type: ignore[assignment]
+    integrator_active: np.ndarray = None  # type: ignore[assignment]
 
     def py_lists(self) -> tuple:
-        """``(A, B, C, D, sensor, alloc, alloc_inv, kf)`` as nested Python float lists (cached; the
+        """``(A, B, C, D, sensor, alloc, alloc_inv, kf, u_limit, integrator_active)`` as nested Python lists (cached; the
         pure-Python step function uses these, plain floats being ~10x faster than tiny numpy ops)."""
         cache = self.__dict__.get("_py")
         if cache is None:
             cache = tuple(
-                a.tolist() for a in (self.A, self.B, self.C, self.D, self.sensor, self.alloc, self.alloc_inv, self.kf)
+                a.tolist()
+                for a in (self.A, self.B, self.C, self.D, self.sensor, self.alloc, self.alloc_inv, self.kf,
+                          self.u_limit, self.integrator_active)
             )
             object.__setattr__(self, "_py", cache)
         return cache
@@ -127,4 +139,7 @@ def stabilizer_matrices(config: ControllerConfig) -> StabilizerMatrices:
         ramp_step=ramp,
         delay_samples=config.delay_samples,
         dt=config.dt,
+        transfer_integrator=config.transfer == "integrator",
+        u_limit=np.abs(allocation_matrix_inverse(config.actuator_arm_m)) @ np.full(2, config.f_peak_n),
+        integrator_active=np.array([config.dof(d).ki > 0.0 for d in DOFS]),
     )

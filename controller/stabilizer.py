@@ -7,13 +7,21 @@ One sample ``k`` (all in SI; ``j`` runs over the DOF tau, phi):
     F = clip(alloc u, -F_lim, F_lim)                                         per-actuator saturation
     x_j <- A_j x_j + B_j [r_j, y_j]; integrator row frozen when the
           saturated DOF force is short of u_j on the side e_j pushes to      anti-windup (clamping)
-    alpha <- alpha +- ramp_step (enable / disable ramp), F_out = alpha F    bumpless transfer
     p <- a p + (1 - a) F_out^2, overload = p > F_rms^2                       continuous-force monitor
     output F_out delayed by ``delay_samples``; i = F / k_f                  computation delay
 
 ``F_lim`` is ``f_peak_n``, or ``f_rms_n`` for an actuator whose monitor reads overload when
-``thermal_action == "limit"``. While disabled (``alpha == 0``) the PPF filter keeps tracking the
-measurement and the integrator is held at zero, so enabling ramps in from zero output.
+``thermal_action == "limit"``. Bumpless transfer (``transfer``):
+
+* ``"integrator"`` (default): at the first sample after enable the integrator of each DOF with
+  an I part is moved by ``u_target - u`` (clamped to what the actuators can give), so the full
+  controller starts exactly at the current output ``u_target`` (zero from off); at disable the
+  controller is cut and its last forces ``hold`` ramp to zero, ``F_out = alpha hold`` with
+  ``alpha`` falling by ``ramp_step`` per sample.
+* ``"ramp"``: ``F_out = alpha F`` with ``alpha`` rising/falling by ``ramp_step`` per sample.
+
+While the controller is off the PPF filter keeps tracking the measurement and the integrator is
+held at zero.
 """
 
 from __future__ import annotations
@@ -46,6 +54,10 @@ class StabilizerState:
     enabled : bool
     n_saturated, n_overload : int
         Samples so far with any actuator saturated / any monitor above ``f_rms_n``.
+    hold : tuple of 2 floats
+        ``transfer="integrator"``: the forces [N] frozen at disable, ramped down by ``alpha``.
+    f_last : tuple of 2 floats
+        Forces [N] computed at the previous sample (before the delay line).
     """
 
     x: tuple[tuple[float, ...], tuple[float, ...]]
@@ -55,10 +67,13 @@ class StabilizerState:
     enabled: bool
     n_saturated: int = 0
     n_overload: int = 0
+    hold: tuple[float, float] = (0.0, 0.0)
+    f_last: tuple[float, float] = (0.0, 0.0)
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(x (2, 3), delay (n, 2), p (2,))`` as new float arrays."""
-        return np.array(self.x, dtype=float), np.array(self.delay, dtype=float).reshape(-1, 2), np.array(self.p)
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(x (2, 3), delay (n, 2), p (2,), hold (2,), f_last (2,))`` as new float arrays."""
+        return (np.array(self.x, dtype=float), np.array(self.delay, dtype=float).reshape(-1, 2), np.array(self.p),
+                np.array(self.hold, dtype=float), np.array(self.f_last, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -110,15 +125,35 @@ def stabilizer_step(
     tau_d, phi_d : float
         Setpoints [m], [rad].
     """
-    A, B, C, D, Phi, Al, Ai, kf = m.py_lists()
+    A, B, C, D, Phi, Al, Ai, kf, u_lim, i_act = m.py_lists()
     ii = m.integrator_state
     x_l, x_r = float(x_l), float(x_r)
     y = (Phi[0][0] * x_l + Phi[0][1] * x_r, Phi[1][0] * x_l + Phi[1][1] * x_r)  # eq. 2
     r = (float(tau_d), float(phi_d))
     e = (r[0] - y[0], r[1] - y[1])
     x = s.x
-    u = (_dot(C[0], x[0]) + D[0][0] * r[0] + D[0][1] * y[0],  # u_j = C_j x_j + D_j [r_j, y_j]
-         _dot(C[1], x[1]) + D[1][0] * r[1] + D[1][1] * y[1])
+    u = [_dot(C[0], x[0]) + D[0][0] * r[0] + D[0][1] * y[0],  # u_j = C_j x_j + D_j [r_j, y_j]
+         _dot(C[1], x[1]) + D[1][0] * r[1] + D[1][1] * y[1]]
+    hold = s.hold
+    if m.transfer_integrator:
+        if s.enabled:
+            alpha = 1.0
+            if s.alpha < 1.0:
+                # bumpless start: the integrator takes up the difference to the current output
+                target = (s.alpha * hold[0], s.alpha * hold[1])
+                x = [list(x[0]), list(x[1])]
+                for j in (0, 1):
+                    if i_act[j]:
+                        t_j = Ai[j][0] * target[0] + Ai[j][1] * target[1]
+                        xi = min(max(x[j][ii] + (t_j - u[j]), -u_lim[j]), u_lim[j])
+                        u[j] = u[j] + (xi - x[j][ii])
+                        x[j][ii] = xi
+        else:
+            if s.alpha >= 1.0:
+                hold = s.f_last  # the controller is cut now; its last output ramps to zero
+            alpha = max(0.0, s.alpha - m.ramp_step)
+    else:
+        alpha = min(1.0, s.alpha + m.ramp_step) if s.enabled else max(0.0, s.alpha - m.ramp_step)
     f_cmd = (Al[0][0] * u[0] + Al[0][1] * u[1], Al[1][0] * u[0] + Al[1][1] * u[1])  # F = alloc u
     f_rms, f_peak = m.f_rms_n, m.f_peak_n
     f2 = f_rms * f_rms
@@ -134,11 +169,14 @@ def stabilizer_step(
             # conditional integration: freeze when the integrator would push further into the limit
             if (u[j] - u_sat[j]) * e[j] > 0.0:
                 x_new[j][ii] = x[j][ii]
-    alpha = min(1.0, s.alpha + m.ramp_step) if s.enabled else max(0.0, s.alpha - m.ramp_step)
-    if alpha == 0.0:
-        x_new[0][ii] = 0.0
+    applied = s.enabled if m.transfer_integrator else alpha > 0.0
+    if not applied:
+        x_new[0][ii] = 0.0  # controller off: integrator held at zero
         x_new[1][ii] = 0.0
-    f_out = (alpha * f_sat[0], alpha * f_sat[1])
+    if m.transfer_integrator and not s.enabled:
+        f_out = (alpha * hold[0], alpha * hold[1])
+    else:
+        f_out = (alpha * f_sat[0], alpha * f_sat[1])
     a = m.thermal_a
     p = (a * s.p[0] + (1.0 - a) * f_out[0] * f_out[0], a * s.p[1] + (1.0 - a) * f_out[1] * f_out[1])
     over = (p[0] > f2, p[1] > f2)
@@ -154,8 +192,10 @@ def stabilizer_step(
         p,
         alpha,
         s.enabled,
-        s.n_saturated + ((sat[0] or sat[1]) and alpha > 0.0),
+        s.n_saturated + ((sat[0] or sat[1]) and applied),
         s.n_overload + (over[0] or over[1]),
+        hold,
+        f_out,
     )
     step = StepOutput((out[0] / kf[0], out[1] / kf[1]), out, f_cmd, sat, over)
     return new, step
@@ -193,11 +233,11 @@ class Stabilizer:
         return self.state.enabled
 
     def enable(self) -> None:
-        """Switch on: the output ramps in from zero over ``ramp_time_s``."""
+        """Switch on, bumpless (see ``ControllerConfig.transfer``)."""
         self.state = dataclasses.replace(self.state, enabled=True)
 
     def disable(self) -> None:
-        """Switch off: the output ramps to zero over ``ramp_time_s``; the integrator is then cleared."""
+        """Switch off: the output ramps to zero over ``ramp_time_s``; the integrator is cleared."""
         self.state = dataclasses.replace(self.state, enabled=False)
 
     def step(self, x_l: float, x_r: float, tau_d: float = 0.0, phi_d: float = 0.0) -> tuple[float, float]:

@@ -57,15 +57,16 @@ def test_stabilizer_loop_equals_linear_closed_loop(design):
     assert tau[-1] == pytest.approx(2e-6, rel=1e-2)  # and the loop is getting there after 0.3 s
 
 
-def test_bumpless_enable_in_closed_loop(design):
-    """Enabled at 20 ms with a 2 um setpoint: the ramp removes the current jump, and the loop settles."""
+@pytest.mark.parametrize("transfer", ["integrator", "ramp"])
+def test_bumpless_enable_in_closed_loop(design, transfer):
+    """Enabled at 20 ms with a 2 um setpoint: no current jump (a hard switch jumps by kp e), then it settles."""
     plant, cfg = design
     N = 3000
-    tau, cur = _simulate(plant, cfg, np.full(N, 2e-6), enable_at=100)
-    _, cur_hard = _simulate(plant, cfg.replace(ramp_time_s=0.0), np.full(N, 2e-6), enable_at=100)
+    tau, cur = _simulate(plant, cfg.replace(transfer=transfer), np.full(N, 2e-6), enable_at=100)
+    _, cur_hard = _simulate(plant, cfg.replace(transfer="ramp", ramp_time_s=0.0), np.full(N, 2e-6), enable_at=100)
     assert np.all(cur[:101] == 0.0)
     jump_hard = np.max(np.abs(np.diff(cur_hard[:, 0])))
-    jump_ramp = np.max(np.abs(np.diff(cur[:, 0])))
+    jump = np.max(np.abs(np.diff(cur[:, 0])))
     assert jump_hard == pytest.approx(cfg.tau.kp * 2e-6 / 2 / 10.0, rel=0.05)
-    assert jump_ramp < 0.05 * jump_hard
+    assert jump < 0.05 * jump_hard
     assert tau[-1] == pytest.approx(2e-6, rel=1e-2)

@@ -38,10 +38,11 @@ def _compiler():
     pytest.skip("no C compiler (cc/gcc/clang) on this machine: the header cannot be compiled here")
 
 
-@pytest.mark.parametrize("delay_samples, method", [(1, "tustin"), (0, "zoh"), (3, "tustin")])
-def test_c_header_steps_like_python(tmp_path, delay_samples, method):
+@pytest.mark.parametrize("delay_samples, method, transfer", [(1, "tustin", "integrator"), (0, "zoh", "ramp"),
+                                                               (3, "tustin", "ramp")])
+def test_c_header_steps_like_python(tmp_path, delay_samples, method, transfer):
     cc = _compiler()
-    cfg = ControllerConfig(tau=TAU, phi=PHI, delay_samples=delay_samples, discretization=method,
+    cfg = ControllerConfig(tau=TAU, phi=PHI, delay_samples=delay_samples, discretization=method, transfer=transfer,
                            thermal_action="limit", thermal_time_constant_s=0.01, force_constant_n_per_a=(9.5, 10.5))
     (tmp_path / "controller.h").write_text(c_header(cfg))
     (tmp_path / "main.c").write_text(PROGRAM)

@@ -79,8 +79,8 @@ def test_thermal_limit_caps_force_at_continuous_rating():
     assert st.state.p[0] < 30.0**2
 
 
-def test_bumpless_enable_and_disable_ramp_linearly():
-    cfg = _p_only(kp=1000.0, ramp_time_s=0.002)  # 10 samples
+def test_ramp_transfer_enables_and_disables_linearly():
+    cfg = _p_only(kp=1000.0, ramp_time_s=0.002, transfer="ramp")  # 10 samples
     st = Stabilizer(cfg, enabled=False)
     x = 1e-4
     i0 = -1000.0 * x / 2 / 10.0  # steady current per actuator when fully on
@@ -94,6 +94,26 @@ def test_bumpless_enable_and_disable_ramp_linearly():
     assert max(np.abs(np.diff([0.0] + on + off))) <= abs(i0) / 10 * (1 + 1e-12)
 
 
+def test_integrator_transfer_starts_at_the_current_output_and_ramps_the_hold_down():
+    kp, ki = 1000.0, 2e5
+    cfg = ControllerConfig(tau=DofControllerParams(kp=kp, ki=ki), phi=DofControllerParams(kp=1.0),
+                           delay_samples=0, ramp_time_s=0.002)  # transfer="integrator" is the default
+    assert cfg.transfer == "integrator"
+    st = Stabilizer(cfg, enabled=False)
+    x = -1e-4  # tau = -0.1 mm, e = +0.1 mm
+    e, T = 1e-4, cfg.dt
+    assert st.step(x, x) == (0.0, 0.0)
+    st.enable()
+    on = np.array([st.step(x, x)[0] for _ in range(20)])
+    # full controller at once, integrator set to -kp e: the output grows from 0 as ki T e k (per actuator / 2 / k_f)
+    np.testing.assert_allclose(on, [ki * T * e * k / 2 / 10.0 for k in range(20)], rtol=1e-9, atol=1e-15)
+    last = on[-1]  # the last output before disable is held and ramped down
+    st.disable()
+    off = np.array([st.step(x * (1 + k), x * (1 + k))[0] for k in range(15)])  # input changes: ignored
+    np.testing.assert_allclose(off, [max(0.0, 1 - (k + 1) / 10) * last for k in range(15)], rtol=1e-9, atol=1e-15)
+    assert st.state.x[0][0] == 0.0
+
+
 def test_disabled_clears_integrator():
     cfg = ControllerConfig(tau=TAU, phi=PHI, ramp_time_s=0.0)
     st = Stabilizer(cfg)
@@ -105,9 +125,11 @@ def test_disabled_clears_integrator():
     assert st.state.x[0][0] == 0.0 and st.state.x[1][0] == 0.0
 
 
-def test_compiled_matrix_loop_equals_step_function():
+@pytest.mark.parametrize("transfer", ["integrator", "ramp"])
+def test_compiled_matrix_loop_equals_step_function(transfer):
     """Saturation, anti-windup, thermal limit, 2-sample delay and an off period: identical outputs."""
-    cfg = ControllerConfig(tau=TAU, phi=PHI, thermal_action="limit", thermal_time_constant_s=0.01, delay_samples=2)
+    cfg = ControllerConfig(tau=TAU, phi=PHI, thermal_action="limit", thermal_time_constant_s=0.01, delay_samples=2,
+                           transfer=transfer)
     st = Stabilizer(cfg)
     rng = np.random.default_rng(0)
     N = 3000
