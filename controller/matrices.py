@@ -79,6 +79,13 @@ class StabilizerMatrices:
     u_limit: np.ndarray = None  # type: ignore[assignment]
     integrator_active: np.ndarray = None  # type: ignore[assignment]
 
+    def __post_init__(self) -> None:
+        # derived limits when built by hand (stabilizer_matrices always passes them)
+        if self.u_limit is None:
+            object.__setattr__(self, "u_limit", np.abs(self.alloc_inv) @ np.full(2, self.f_peak_n))
+        if self.integrator_active is None:
+            object.__setattr__(self, "integrator_active", self.B[:, self.integrator_state, 0] != 0.0)
+
     def py_lists(self) -> tuple:
         """``(A, B, C, D, sensor, alloc, alloc_inv, kf, u_limit, integrator_active)`` as nested Python lists (cached; the
         pure-Python step function uses these, plain floats being ~10x faster than tiny numpy ops)."""
