@@ -197,6 +197,9 @@ class Margins:
     ``phase_margin_deg`` the smallest in magnitude over all gain crossovers; ``modulus_margin``
     ``min |1 + L|`` (= 1 / max |S|). Frequencies in Hz (NaN when absent). ``stable`` is from the
     closed-loop poles. All crossovers are listed in ``gain_crossovers_hz`` / ``phase_crossovers_hz``.
+    ``gain_increase_margin`` is the smallest factor > 1 and ``gain_reduction_margin`` the largest
+    factor < 1 (0 when none) at which the Nyquist curve passes -1: a stable loop stays stable
+    for loop-gain factors between the two (a conditionally stable loop has a reduction margin > 0).
     """
 
     gain_margin: float
@@ -209,6 +212,8 @@ class Margins:
     stable: bool
     gain_crossovers_hz: tuple[float, ...] = ()
     phase_crossovers_hz: tuple[float, ...] = ()
+    gain_increase_margin: float = math.inf
+    gain_reduction_margin: float = 0.0
 
 
 def _roots_on_grid(fun, f: np.ndarray, vals: np.ndarray) -> list[float]:
@@ -275,6 +280,8 @@ def margins(spec: LoopSpec, f_hz=None, *, n_grid: int = 20000) -> Margins:
         stable=poles.stable,
         gain_crossovers_hz=tuple(float(x) for x in wgc),
         phase_crossovers_hz=tuple(float(x) for x in wpc),
+        gain_increase_margin=float(min((g for g in gms if g > 1.0), default=math.inf)),
+        gain_reduction_margin=float(max((g for g in gms if 0.0 < g < 1.0), default=0.0)),
     )
 
 

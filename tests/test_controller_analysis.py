@@ -100,6 +100,10 @@ def test_discrete_margins_match_dense_sweep():
     k = [i for i in np.nonzero(np.diff(np.sign(Lj.imag)))[0] if Lj[i].real < 0]
     gms = np.array([-1 / Lj[i].real for i in k])
     assert mine.gain_margin == pytest.approx(gms[np.argmin(np.abs(np.log(gms)))], rel=1e-3)
+    # conditionally stable: a gain reduction margin below 1 as well as the increase margin above 1
+    assert mine.gain_reduction_margin == pytest.approx(gms[gms < 1].max(), rel=1e-3)
+    assert mine.gain_increase_margin == pytest.approx(gms[gms > 1].min(), rel=1e-3)
+    assert 0 < mine.gain_reduction_margin < 1 < mine.gain_increase_margin
 
 
 @pytest.mark.parametrize("kp", [0.0, 5e4])
@@ -239,3 +243,17 @@ def test_loop_spec_and_plant_errors_are_clear():
     with pytest.raises(AnalysisError, match="DofModel or StateSpaceArrays"):
         closed_loop_poles(LoopSpec("not a plant", _params()))
     assert issubclass(AnalysisError, ValueError)
+
+
+def test_gain_margins_bracket_the_stable_gain_range():
+    """Scaling the whole controller by a factor inside (reduction, increase) margin keeps it stable."""
+    p = _params(0.7, 5.0)
+    spec = LoopSpec(NOMINAL, p, fs_hz=5000.0, delay_samples=1)
+    m = margins(spec)
+
+    def scaled(a):
+        return spec.with_params(p.replace(kp=p.kp * a, ki=p.ki * a, g=p.g * a))
+
+    lo, hi = m.gain_reduction_margin, m.gain_increase_margin
+    assert closed_loop_poles(scaled(lo * 1.02)).stable and closed_loop_poles(scaled(hi * 0.98)).stable
+    assert not closed_loop_poles(scaled(lo * 0.98)).stable and not closed_loop_poles(scaled(hi * 1.02)).stable

@@ -80,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
             m = d[label]["margins"]
             print(f"{dof} ({label}): {'stable' if m.stable else 'UNSTABLE'}  GM {m.gain_margin_db:.2f} dB at "
                   f"{m.phase_crossover_hz:.1f} Hz, PM {m.phase_margin_deg:.1f} deg at {m.gain_crossover_hz:.1f} Hz, "
-                  f"MM {m.modulus_margin:.3f} at {m.modulus_margin_hz:.1f} Hz")
+                  f"MM {m.modulus_margin:.3f} at {m.modulus_margin_hz:.1f} Hz; stable for loop-gain factors "
+                  f"{m.gain_reduction_margin:.3g} .. {m.gain_increase_margin:.3g}")
             print("    poles: " + ", ".join(f"{p['f_hz']:.1f} Hz (zeta {p['zeta']:.3f})" for p in d[label]["poles"]))
             if d[label]["noise_rms_gain"] is not None:
                 g = d[label]["noise_rms_gain"]
