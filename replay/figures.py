@@ -10,7 +10,7 @@ import numpy as np
 from replay.predict import Prediction
 from replay.validation import Validation, error_psd
 
-__all__ = ["error_time_figure", "spectra_figure", "bode_figure", "model_figure", "envelope"]
+__all__ = ["error_time_figure", "spectra_figure", "bode_figure", "model_figure", "envelope", "log_binned"]
 
 
 def _plt():
@@ -22,7 +22,7 @@ def _plt():
     return plt
 
 
-def envelope(t: np.ndarray, y: np.ndarray, n_buckets: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+def envelope(t: np.ndarray, y: np.ndarray, n_buckets: int = 1000) -> tuple[np.ndarray, np.ndarray]:
     """Min/max envelope of a long signal (keeps every peak), ``(2 n_buckets,)`` points."""
     t = np.asarray(t)
     y = np.asarray(y)
@@ -39,6 +39,20 @@ def envelope(t: np.ndarray, y: np.ndarray, n_buckets: int = 2000) -> tuple[np.nd
     tt = np.c_[tb[rows, first], tb[rows, second]].ravel()
     yy = np.c_[yb[rows, first], yb[rows, second]].ravel()
     return tt, yy
+
+
+def log_binned(f: np.ndarray, psd: np.ndarray, n_bins: int = 300) -> tuple[np.ndarray, np.ndarray]:
+    """Average a PSD into log-spaced frequency bins (for plotting; drops f = 0)."""
+    f, psd = np.asarray(f)[1:], np.asarray(psd)[1:]
+    if f.size <= n_bins:
+        return f, psd
+    edges = np.logspace(np.log10(f[0]), np.log10(f[-1] * 1.0001), n_bins + 1)
+    idx = np.clip(np.searchsorted(edges, f, side="right") - 1, 0, n_bins - 1)
+    cnt = np.bincount(idx, minlength=n_bins)
+    keep = cnt > 0
+    fb = np.bincount(idx, weights=f, minlength=n_bins)[keep] / cnt[keep]
+    pb = np.bincount(idx, weights=psd, minlength=n_bins)[keep] / cnt[keep]
+    return fb, pb
 
 
 def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: float | None = 20.0, title: str = ""):
@@ -89,14 +103,16 @@ def spectra_figure(p: Prediction, v: Validation | None = None, title: str = ""):
               ("predicted true", -p.signals.y_true[keep, 0], "tab:blue"),
               ("predicted sensed", -p.signals.y_meas[keep, 0], "tab:cyan")]
     for label, e, color in curves:
-        f, psd = error_psd(e, fs)
-        ax.loglog(f[1:], np.sqrt(psd[1:]) * 1e6, color=color, lw=0.9, label=label)
+        f, psd = log_binned(*error_psd(e, fs))
+        ax.loglog(f, np.sqrt(psd) * 1e6, color=color, lw=0.9, label=label)
     if v is not None:
-        ax.loglog(v.f_hz[1:], np.sqrt(v.psd_measured_sensed[1:]) * 1e6, color="tab:orange", lw=0.8, label="measured sensed")
+        f, psd = log_binned(v.f_hz, v.psd_measured_sensed)
+        ax.loglog(f, np.sqrt(psd) * 1e6, color="tab:orange", lw=0.8, label="measured sensed")
         if v.psd_truth is not None:
-            ax.loglog(v.f_hz[1:], np.sqrt(v.psd_truth[1:]) * 1e6, color="k", lw=0.8, label="measured truth")
+            f, psd = log_binned(v.f_hz, v.psd_truth)
+            ax.loglog(f, np.sqrt(psd) * 1e6, color="k", lw=0.8, label="measured truth")
     ax.set_xlabel("f [Hz]")
-    ax.set_ylabel("ASD of e_tau [µm/√Hz]")
+    ax.set_ylabel("ASD of e_tau [µm/√Hz] (log-binned)")
     ax.set_title(title or "spectra of the tool error")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
@@ -109,7 +125,7 @@ def bode_figure(model: Any, config: Any, title: str = ""):
     from controller.loop import loop_response, loop_spec
 
     plt = _plt()
-    f = np.logspace(0, math.log10(0.45 * config.fs_hz), 3000)
+    f = np.logspace(0, math.log10(0.45 * config.fs_hz), 800)
     r = loop_response(loop_spec(model.tau, config, "tau"), f)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
     a1.loglog(f, np.abs(r.P) * np.abs(1.0 / r.P[0]), color="0.5", lw=0.9, label="plant P / P(0)")
@@ -148,11 +164,11 @@ def _draw_dof(dof: Any, rng: np.random.Generator):
     return dataclasses.replace(dof, platform=jitter(dof.platform), robot_pairs=tuple(jitter(r) for r in dof.robot_pairs))
 
 
-def model_figure(model: Any, label: str = "", n_draws: int = 40, seed: int = 0):
+def model_figure(model: Any, label: str = "", n_draws: int = 30, seed: int = 0):
     """Frequency responses of both DOF of the plant model with a ±1 sigma band from its uncertainty."""
     plt = _plt()
     rng = np.random.default_rng(seed)
-    f = np.logspace(0, math.log10(500.0), 1500)
+    f = np.logspace(0, math.log10(500.0), 600)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.3))
     for ax, name, unit in zip(axes, ("tau", "phi"), ("m/N", "rad/(N m)")):
         dof = model.dof(name)

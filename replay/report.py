@@ -95,7 +95,7 @@ def _png(fig: Any, path: Path) -> str:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90)
+    fig.savefig(buf, format="png", dpi=90, pil_kwargs={"compress_level": 1})
     plt.close(fig)
     data = buf.getvalue()
     path.write_bytes(data)
