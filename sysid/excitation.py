@@ -160,22 +160,32 @@ def multisine(
 
 
 def log_chirp(
-    fs_hz: float, duration_s: float, f0_hz: float, f1_hz: float, *, amplitude: float = 1.0, unit: str = "N"
+    fs_hz: float, duration_s: float, f0_hz: float, f1_hz: float, *, amplitude: float = 1.0, n_periods: int = 1,
+    unit: str = "N",
 ) -> Excitation:
-    """Logarithmic (exponential) sine sweep from ``f0_hz`` to ``f1_hz`` over ``duration_s`` (not periodic).
+    """Logarithmic (exponential) sine sweep from ``f0_hz`` to ``f1_hz`` over ``duration_s``.
 
-    ``x(t) = A cos(2 pi f0 L (exp(t/L) - 1))`` with ``L = T / ln(f1/f0)`` (scipy.signal.chirp, logarithmic).
+    ``x(t) = A cos(2 pi f0 L (exp(t/L) - 1))`` with ``L = T / ln(f1/f0)`` (scipy.signal.chirp,
+    logarithmic). With ``n_periods > 1`` the sweep is repeated back to back and described as
+    periodic (period ``duration_s``), so the leakage-free period-averaging FRF applies; a single
+    sweep is non-periodic (Welch).
     """
     _check_fs(fs_hz)
-    if not (0 < f0_hz < f1_hz <= fs_hz / 2) or duration_s <= 0:
+    if not (0 < f0_hz < f1_hz <= fs_hz / 2) or duration_s <= 0 or int(n_periods) < 1:
         raise SysidError(
-            f"log chirp needs 0 < f0 < f1 <= fs/2 and a positive duration; found f0={f0_hz}, f1={f1_hz}, "
-            f"duration={duration_s} s"
+            f"log chirp needs 0 < f0 < f1 <= fs/2, a positive duration and n_periods >= 1; found f0={f0_hz}, "
+            f"f1={f1_hz}, duration={duration_s} s, n_periods={n_periods}"
         )
-    t = np.arange(int(round(duration_s * fs_hz))) / fs_hz
-    x = amplitude * scipy.signal.chirp(t, f0_hz, duration_s, f1_hz, method="logarithmic", phi=-90)
-    return Excitation(x, _describe("log_chirp", fs_hz, x, unit, f0_hz=f0_hz, f1_hz=f1_hz, duration_s=duration_s,
-                                   periodic=False))
+    N = int(round(duration_s * fs_hz))
+    t = np.arange(N) / fs_hz
+    one = amplitude * scipy.signal.chirp(t, f0_hz, duration_s, f1_hz, method="logarithmic", phi=-90)
+    x = np.tile(one, int(n_periods))
+    extra: dict[str, Any] = {"f0_hz": f0_hz, "f1_hz": f1_hz, "duration_s": duration_s, "periodic": n_periods > 1}
+    if n_periods > 1:
+        X = np.abs(np.fft.rfft(one))
+        lines = np.flatnonzero((X > 0.01 * X.max()) & (np.arange(X.size) > 0))
+        extra.update(period_samples=N, n_periods=int(n_periods), lines=[int(k) for k in lines])
+    return Excitation(x, _describe("log_chirp", fs_hz, x, unit, **extra))
 
 
 def prbs(

@@ -7,6 +7,7 @@ attributes (ending in ``_``).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
 from typing import Any, Callable, Mapping
@@ -282,6 +283,10 @@ class DofIdentifier:
         -------
         self
         """
+        with single_thread_blas():
+            return self._fit(u, y, fs_hz, excitation=excitation, r=r, controller_frf=controller_frf)
+
+    def _fit(self, u, y, fs_hz, *, excitation, r, controller_frf) -> "DofIdentifier":  # noqa: C901 - one pipeline
         self.warnings_: list[str] = []
         u = np.asarray(u, dtype=float)
         y = np.asarray(y, dtype=float)
@@ -355,24 +360,38 @@ class DofIdentifier:
         self.stabilization_ = stabilization_diagram(frf, delay_samples=nd)
         stable_f = self.stabilization_.stable_frequencies()
         bic = {k: f.bic(frf.f_hz.size) for k, f in fits.items()}
-        chosen = min(bic, key=bic.get)
+
+        def supported(k: int) -> int:
+            m = fits[k].model
+            return sum(1 for p in [m.platform.f_hz] + [q.pole_f_hz for q in m.robot_pairs]
+                       if stable_f.size and np.min(np.abs(stable_f - p) / p) < 0.02)
+
+        # Welch FRFs carry leakage bias that their coherence-based variance ignores, so BIC over-fits
+        # there: only orders whose poles all appear stable in the stabilization diagram are eligible.
+        # Periodic FRFs are leakage-free (variance trustworthy): BIC decides alone.
+        leaky = not frf.method.endswith("periodic")
+        eligible = [k for k in fits if supported(k) == 1 + k] if leaky else []
+        chosen = min(eligible or list(bic), key=bic.get)
+        if eligible and min(bic, key=bic.get) not in eligible:
+            notes.append(f"{min(bic, key=bic.get)} pair(s) has a lower BIC but poles not stable in the "
+                         "stabilization diagram; not chosen")
         # a pair whose pole and zero coincide within 3 sigma is not supported by the data
         while chosen > 0 and fits[chosen].cancelling_zeros() and (chosen - 1) in fits:
             notes.append(f"{chosen} pair(s): a pole-zero pair cancels within 3 sigma; dropped")
             chosen -= 1
         model = fits[chosen].model
-        support = [p for p in ([model.platform.f_hz] + [q.pole_f_hz for q in model.robot_pairs])
-                   if stable_f.size and np.min(np.abs(stable_f - p) / p) < 0.02]
+        n_support = supported(chosen)
         n_modes = 1 + chosen
         self.order_ = chosen
         self.order_reason_ = (
             f"{chosen} robot pair(s) (model order {2 * n_modes} poles / {2 * chosen} zeros): lowest BIC among "
+            + ("the orders whose poles are all stable in the stabilization diagram, " if eligible else "")
             + ", ".join(f"{k} pair(s) BIC {bic[k]:.1f} (chi2/dof {fits[k].reduced_chi2:.2f})" for k in sorted(bic))
-            + f"; {len(support)} of its {n_modes} poles are stable in the stabilization diagram"
+            + f"; {n_support} of its {n_modes} poles are stable in the stabilization diagram"
             + ("; " + "; ".join(notes) if notes else "")
         )
-        if len(support) < n_modes:
-            self._warn(f"only {len(support)} of the {n_modes} fitted poles are stable in the stabilization diagram")
+        if n_support < n_modes:
+            self._warn(f"only {n_support} of the {n_modes} fitted poles are stable in the stabilization diagram")
         if fits[chosen].reduced_chi2 > 4.0:
             self._warn(f"the chosen model leaves chi2/dof = {fits[chosen].reduced_chi2:.1f} (> 4): unmodelled "
                        "dynamics or underestimated noise; standard deviations are inflated accordingly")
@@ -387,6 +406,20 @@ class DofIdentifier:
             except SysidError as exc:
                 self._warn(f"validation skipped: {exc}")
         return self
+
+
+def single_thread_blas():
+    """Limit BLAS/OpenMP to one thread while fitting (threadpoolctl; a no-op without it).
+
+    The fits solve many small dense problems (a few thousand rows, tens of columns) where
+    threads give nothing; on a shared or oversubscribed machine multithreaded BLAS made them
+    up to 20x slower (measured 51 s vs 2.6 s for one fit at load 6 on 2 cores).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - listed as a dependency
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1)
 
 
 def _nearest_rel(found: np.ndarray, f: float) -> float:

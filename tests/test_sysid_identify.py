@@ -168,3 +168,35 @@ def test_analytic_jacobian_matches_central_differences():
         d[i] = 1e-7
         Jn = (model_response(th + d, f, 1 / FS) - model_response(th - d, f, 1 / FS)) / 2e-7
         np.testing.assert_allclose(J[:, i], Jn, rtol=1e-5, atol=1e-9 * np.max(np.abs(J)))
+
+
+@pytest.mark.parametrize("kind", ["chirp", "prbs", "noise", "fs2000"])
+def test_other_excitations_and_sample_rates(kind):
+    from sysid import log_chirp, prbs
+
+    truth = TRUTH.tau
+    rng = np.random.default_rng(12)
+    fs, desc, nperseg = FS, None, None
+    if kind == "chirp":  # repeated sweep, described as periodic
+        e = log_chirp(FS, 10.0, 2.0, 100.0, amplitude=0.5, n_periods=5)
+        x, desc = e.signal, e.description
+    elif kind == "prbs":
+        e = prbs(FS, 12, 50, clock_divider=10, amplitude=0.2)
+        x, desc = e.signal[: int(45 * FS)], e.description
+    elif kind == "noise":  # non-periodic: Welch H1
+        x, nperseg = 0.3 * rng.standard_normal(int(60 * FS)), int(20 * FS)
+    else:  # another sample rate
+        fs = 2000.0
+        e = multisine(fs, 2.0, 25, 3.0, 80.0, phase="random", rng=rng, amplitude=0.5)
+        x, desc = e.signal, e.description
+    y = simulate_open_loop(truth, x, fs, rng, white_std=1e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        idf = DofIdentifier(nperseg=nperseg).fit(x, y, fs, excitation=desc)
+    m, q = idf.model_, truth.robot_pairs[0]
+    assert idf.estimator_ == ("H1" if kind == "noise" else "periodic")
+    assert idf.order_ == 1, idf.order_reason_
+    assert rel_err(m.platform.f_hz, truth.platform.f_hz) < 1e-3
+    assert rel_err(m.platform.zeta, truth.platform.zeta) < 0.1
+    assert rel_err(m.robot_pairs[0].pole_f_hz, q.pole_f_hz) < 0.01
+    assert rel_err(m.robot_pairs[0].zero_f_hz, q.zero_f_hz) < 0.01
