@@ -132,3 +132,30 @@ def test_delay_shifts_output_by_whole_samples():
         outs[n] = np.array([st.step(a, b) for a, b in x])
     np.testing.assert_array_equal(outs[3][:3], 0.0)
     np.testing.assert_array_equal(outs[3][3:], outs[0][:-3])
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_finite = st.floats(min_value=-1e-2, max_value=1e-2, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_finite, _finite, st.floats(min_value=0.01, max_value=0.5), st.floats(min_value=0.005, max_value=0.2))
+def test_transform_and_allocation_round_trips(a, b, d, r):
+    tau, phi = sensors_to_dof(a, b, d)
+    x_l, x_r = dof_to_sensors(tau, phi, d)
+    assert x_l == pytest.approx(a, abs=1e-15) and x_r == pytest.approx(b, abs=1e-15)
+    f_l, f_r = forces_from_dof(a * 1e3, b, r)
+    u_tau, u_phi = dof_from_forces(f_l, f_r, r)
+    assert u_tau == pytest.approx(a * 1e3, abs=1e-9) and u_phi == pytest.approx(b, abs=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(min_value=0, max_value=1e7), st.floats(min_value=0, max_value=1e8),
+       st.floats(min_value=0, max_value=1e11), st.floats(min_value=1.0, max_value=1e4),
+       st.floats(min_value=1e-3, max_value=2.0), st.integers(min_value=0, max_value=5))
+def test_config_json_round_trip_property(kp, ki, g, wc, zc, nd):
+    p = DofControllerParams(kp=kp, ki=ki, g=g, omega_c=wc, zeta_c=zc)
+    c = ControllerConfig(tau=p, phi=p, delay_samples=nd)
+    assert ControllerConfig.from_json(c.to_json()) == c
