@@ -26,6 +26,9 @@ T = TypeVar("T")
 def run_isolated(func: Callable[..., T], path: str | Path, *args: Any, **kwargs: Any) -> T:
     """``func(path, *args, **kwargs)`` in a child process; ``func`` must be importable by name.
 
+    The child is started with ``spawn``: a script that calls this must guard its own code with
+    ``if __name__ == "__main__":`` (the usual :mod:`multiprocessing` rule).
+
     Raises
     ------
     UnknownFormatError

@@ -105,8 +105,10 @@ def read_h5_arrays(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
     try:
         with h5py.File(path, "r") as f:
             return {n: _simplify(np.asarray(f[n][()]).T) for n in names}
-    except (OSError, KeyError) as exc:
-        raise UnknownFormatError(f"h5py cannot read {path.name!r} as MAT v7.3 (HDF5): {exc}") from exc
+    except Exception as exc:  # noqa: BLE001 - h5py/HDF5 raise many types on damaged files
+        raise UnknownFormatError(
+            f"h5py cannot read {path.name!r} as MAT v7.3 (HDF5): {type(exc).__name__}: {exc}. The file is damaged"
+        ) from exc
 
 
 def _load_v73(path: Path, lazy: frozenset[str]) -> dict[str, Any]:
@@ -141,8 +143,11 @@ def _load_v73(path: Path, lazy: frozenset[str]) -> dict[str, Any]:
     try:
         with h5py.File(path, "r") as f:
             return {k: decode(f[k], f, k) for k in f.keys() if not k.startswith("#")}
-    except OSError as exc:
-        raise UnknownFormatError(f"h5py cannot read {path.name!r} as MAT v7.3 (HDF5): {exc}") from exc
+    except Exception as exc:  # noqa: BLE001 - h5py/HDF5 raise many types on damaged files
+        raise UnknownFormatError(
+            f"h5py cannot read {path.name!r} as MAT v7.3 (HDF5): {type(exc).__name__}: {exc}. The file is "
+            f"damaged or not written by MATLAB; export it again"
+        ) from exc
 
 
 def load_mat(path: str | Path, lazy: Sequence[str] = ()) -> tuple[str, dict[str, Any]]:
