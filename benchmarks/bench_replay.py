@@ -106,14 +106,16 @@ def main() -> None:
     model = PlantModel.nominal()
     config = tune(model).config
     m = stabilizer_matrices(config)
+    # the timed run saturates: peak force limited to 0.8 N per actuator against the 0.5 Hz, 0.5 mm motion (about 1 N each)
+    m_sat = stabilizer_matrices(config.replace(f_peak_n=0.8, f_rms_n=0.8))
     plant = loop_plant(model, FS)
     n = int(DURATION_S * FS)
     w = _disturbance(n, rng)
-    sensor = SensorModel(noise_std_m=3e-6, quantization_m=2.0**-23)
-    noise = sensor.noise(n, rng)
-    run_closed_loop(plant, m, w[:100], sensor, noise=noise[:100])  # compile / load cache
+    sensor = SensorModel(noise_std_m=3e-6, quantization_m=2.0**-23, coloured_std_m=1.5e-6, coloured_corner_hz=5.0)
+    run_closed_loop(plant, m_sat, w[:100], sensor, noise=sensor.noise(100, rng))  # compile / load cache
     t0 = time.perf_counter()
-    out = run_closed_loop(plant, m, w, sensor, noise=noise)
+    noise = sensor.noise(n, rng, FS)  # the noise draw is part of a replay
+    out = run_closed_loop(plant, m_sat, w, sensor, noise=noise)
     t_loop = time.perf_counter() - t0
     # the filter part: fixed-gain Kalman filter + RTS smoother, both DOF (disturbance extraction)
     kms = [kalman_model(dof, FS, 1e-7, 10.0, blocked=True) for dof in (model.tau, model.phi)]
@@ -128,16 +130,17 @@ def main() -> None:
     t_filter = time.perf_counter() - t0
     t_ours = t_loop + t_filter
     print(f"replay of {DURATION_S:.0f} s at {FS:.0f} Hz ({n} steps), nominal plant, tuned stabilizer")
-    print(f"  ours  closed loop (saturation, anti-windup, thermal, noise, quantization): {t_loop * 1e3:8.1f} ms"
+    print(f"  ours  noise draw + closed loop (saturation, anti-windup, thermal, quantization): {t_loop * 1e3:8.1f} ms"
           f"  = {t_loop / n * 1e9:6.1f} ns/step")
     print(f"  ours  fixed-gain Kalman filter + RTS smoother + T, 2 DOF (reference run): {t_filter * 1e3:8.1f} ms")
     print(f"  ours  total: {t_ours * 1e3:.1f} ms -> {DURATION_S / t_ours:,.0f}x faster than real time "
           f"(target >= 1000x: {'met' if DURATION_S / t_ours >= 1000 else 'NOT met'})")
-    print(f"  saturated samples in this run: {out.saturated.mean():.1%}")
+    print(f"  saturated samples in this run (peak force limited to 0.8 N): {out.saturated.mean():.1%}")
     # the machine is shared: the best of many short chunks estimates the per-step cost of an
     # uninterrupted core (time slices of other processes fall into some chunks, not all)
     chunk = int(0.5 * FS)
-    best_loop = min(_timed(lambda: run_closed_loop(plant, m, w[:chunk], sensor, noise=noise[:chunk])) for _ in range(40))
+    best_loop = min(_timed(lambda: run_closed_loop(plant, m_sat, w[:chunk], sensor, noise=sensor.noise(chunk, rng, FS)))
+                    for _ in range(40))
     best_filt = min(_timed(lambda: extract(slice(0, chunk))) for _ in range(40))
     best = (best_loop + best_filt) / chunk * n
     print(f"  best of 40 chunks of {chunk} steps: loop {best_loop / chunk * 1e9:.1f} ns/step, filter+smoother "
@@ -161,7 +164,7 @@ def main() -> None:
     # peer 2: Python loops (Stabilizer.step + numpy plant; filterpy per sample), scaled per step
     n_py = int(1.0 * FS)
     t0 = time.perf_counter()
-    y_py = python_loop(plant, config, w[:n_py], noise[:n_py], sensor.quantization_m)
+    y_py = python_loop(plant, config.replace(f_peak_n=0.8, f_rms_n=0.8), w[:n_py], noise[:n_py], sensor.quantization_m)
     t_py = (time.perf_counter() - t0) / n_py * n
     rel_py = np.max(np.abs(y_py - out.y_true[:n_py])) / np.max(np.abs(out.y_true[:n_py]))
     from filterpy.kalman import KalmanFilter
