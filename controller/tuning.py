@@ -190,7 +190,9 @@ def _tune_dof_at(
             f"{dof}: the plant's own resonance (k = {k:.4g}, m = {m:.4g}) is already above "
             f"{o.target_resonance_hz} Hz; a P gain cannot place the closed-loop resonance there. Raise the target."
         )
-    band = (o.target_resonance_hz / 3.0, min(3.0 * o.target_resonance_hz, 0.45 * fs_hz))
+    # the resonance is looked for within [f_t / 2, 2.5 f_t]: away from the robot pairs (cancelled by
+    # collocated control, damped only by the robot itself) and from the PPF filter's own pole pair
+    band = (o.target_resonance_hz / 2.0, min(2.5 * o.target_resonance_hz, 0.45 * fs_hz))
 
     def f_err(kp: float) -> float:
         return _p_resonance_hz(spec, kp, band) - o.target_resonance_hz
