@@ -109,7 +109,7 @@ def test_list_shows_signals_units_and_their_fields(tmp_path, capsys):
     assert "exp.mat (dspace_mat): 7 signals" in text
     assert "Model Root/Sensors/x_r [µm] on Time  -> x_r" in text
     assert "Model Root/Diag/temperature [degC] on Time\n" in text
-    assert main(["convert", str(path), "--list", "--json", "--map", "x_l=Model Root/Diag/temperature"]) == 0
+    assert main(["convert", str(path), "--list", "--json", "--no-isolate", "--map", "x_l=Model Root/Diag/temperature"]) == 0
     listing = json.loads(capsys.readouterr().out)
     fields = {sig["name"]: sig["field"] for sig in listing["signals"]}
     assert fields["Model Root/Diag/temperature"] == "x_l" and fields["Model Root/Sensors/x_l"] is None

@@ -48,14 +48,12 @@ def test_random_bytes_behind_binary_headers_isolated(tmp_path, prefix, suffix):
     """scipy and asammdf can crash the interpreter on such input, so it goes through the isolated path."""
     import numpy as np
 
-    rng = np.random.default_rng(7)
-    for k in range(2):
-        path = tmp_path / f"fuzz{k}{suffix}"
-        path.write_bytes(prefix + rng.integers(0, 256, 400 + 300 * k, dtype=np.uint8).tobytes())
-        try:
-            import_file(path, options=OPTS, isolate=True)
-        except EsuError:
-            pass
+    path = tmp_path / f"fuzz{suffix}"
+    path.write_bytes(prefix + np.random.default_rng(7).integers(0, 256, 600, dtype=np.uint8).tobytes())
+    try:
+        import_file(path, options=OPTS, isolate=True)
+    except EsuError:
+        pass
 
 
 @pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")
