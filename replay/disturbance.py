@@ -262,6 +262,16 @@ def disturbance_from_log(
             "Cut the log to one segment (logging_io.read_log(start=..., end=...))"
         )
     blocked = blocked_frac == 1.0
+    if "counter" in df and len(df) > 1:
+        step = np.diff(np.asarray(df["counter"], dtype=np.int64))
+        bad = np.flatnonzero(step != 1)
+        if bad.size:
+            t_bad = float(np.asarray(df["t"])[bad[0]])
+            raise ReplayDataError(
+                f"{source or 'the run'}: the sample counter jumps at {bad.size} place(s) (first after t = "
+                f"{t_bad:.4f} s, by {int(step[bad[0]])}); the replay needs gap-free 5 kHz samples. Cut the log "
+                "to a gap-free segment (logging_io.read_log(start=..., end=...)); esu info lists the gaps"
+            )
     x = np.c_[np.asarray(df["x_l"], dtype=float), np.asarray(df["x_r"], dtype=float)]
     u = None
     if not blocked:

@@ -132,3 +132,18 @@ def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
     assert abs(v.estimated.max_abs - v.truth.max_abs) <= tolerance_um(v.truth.max_abs)
     # the sensed RMS (noise floor included) agrees with the measured run's to 15 %
     assert abs(v.predicted_sensed.rms / v.measured_sensed.rms - 1) < 0.15
+
+
+def test_a_log_with_dropped_samples_is_refused_with_the_place(sim_logs):
+    from dataclasses import replace
+
+    from logging_io import read_log
+    from replay.disturbance import disturbance_from_log
+    from replay.errors import ReplayDataError
+    from sysid.model import PlantModel
+
+    log = read_log(sim_logs["horizontal_1mps_reference"])
+    df = log.stabilizer.drop(index=range(1000, 1003)).reset_index(drop=True)
+    gappy = replace(log, topics={**log.topics, "/esu/stabilizer": df})
+    with pytest.raises(ReplayDataError, match=r"counter jumps at 1 place\(s\) \(first after t = 0\.1998 s, by 4\)"):
+        disturbance_from_log(gappy, PlantModel.from_dict(log.truth["plant_model"]), source="gappy")

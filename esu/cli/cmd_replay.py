@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from esu.cli._common import print_json, progress
+from esu.cli._common import print_json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,6 +33,9 @@ def run(args: argparse.Namespace) -> int:
     from replay.report import RunResult, verdict_text, write_report
     from replay.validation import validate_prediction
 
+    from esu.cli.cmd_validate import timed_progress
+
+    progress = timed_progress()
     model = load_model(args.model)
     config = load_controller(args.controller)
     spec = load_spec(args.spec) if args.spec else Spec()
