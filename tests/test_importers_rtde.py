@@ -105,3 +105,24 @@ def test_truncated_gzip_is_a_clear_error(tmp_path):
     packed.write_bytes(gzip.compress(plain.read_bytes())[:-200])
     with pytest.raises(SourceFileError, match="check the file is complete"):
         import_file(packed)
+
+
+def test_file_written_like_urs_csv_writer(tmp_path):
+    """UR's ``rtde/csv_writer.py``: ``csv.writer(delimiter=" ")``, default ``\\r\\n`` line ends, vectors as
+    ``name_0..name_5``, integers as integers."""
+    import csv
+
+    r = robot_truth(n=9)
+    path = tmp_path / "robot_data.csv"
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh, delimiter=" ")
+        writer.writerow(["timestamp", "robot_mode"] + [f"actual_q_{k}" for k in range(6)]
+                        + [f"actual_TCP_pose_{k}" for k in range(6)])
+        for i in range(9):
+            writer.writerow([r["controller_time"][i], 7] + [r[f"q_{k}"][i] for k in range(6)]
+                            + [r[f"tcp_pose_{k}"][i] for k in range(6)])
+    assert path.read_bytes().count(b"\r\n") == 10
+    log = import_file(path)
+    np.testing.assert_array_equal(log.robot["q_5"].to_numpy(), r["q_5"])
+    np.testing.assert_array_equal(log.robot["controller_time"].to_numpy(), r["controller_time"])
+    assert log.record.unused_columns == ("robot_mode",)
