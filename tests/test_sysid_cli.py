@@ -72,3 +72,13 @@ def test_identify_refuses_a_log_without_identification_samples(tmp_path, capsys)
         w.write_stabilizer(frame)
     assert main(["identify", str(path)]) == 2
     assert "no identification samples" in capsys.readouterr().err
+
+
+def test_identify_windows_report_the_modes_per_window(ident_log, capsys):
+    assert main(["identify", str(ident_log), "--window", "10", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = out["windows"]["ident_open.mcap"]["tau"]
+    assert [r["label"] for r in rows] == ["6.00-16.00 s", "16.00-26.00 s"]
+    for r in rows:
+        assert abs(r["pair0_zero_f_hz"] / TRUTH.tau.robot_pairs[0].zero_f_hz - 1) < 0.01
+        assert abs(r["platform_f_hz"] / TRUTH.tau.platform.f_hz - 1) < 1e-3

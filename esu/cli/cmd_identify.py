@@ -23,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         choices=["auto", "periodic", "H1", "H2", "Hv", "two-stage", "indirect"],
                         help="FRF estimator (auto: periodic for multisine/PRBS, two-stage in closed loop, else H1)")
     parser.add_argument("--current", default="i_des", choices=["i_des", "i_meas"], help="current used as input")
+    parser.add_argument("--window", type=float, default=None, metavar="S",
+                        help="also identify in consecutive windows of S seconds and report how the modes move")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,11 +61,41 @@ def run(args: argparse.Namespace) -> int:
     if len(results) > 1:
         out["logs"] = [{"source": str(p), **summary(r)} for p, _, r in results]
         out["robot_pair_by_log"] = _pair_table(results)
+    if args.window:
+        out["windows"] = {Path(p).name: _windows(log, args.window, params) for p, log, _ in results}
     if args.json:
         print_json(out)
     else:
         _print_text(out, results)
     return 0
+
+
+def _windows(log, window_s: float, params: dict) -> dict:
+    """Per DOF the track table of :func:`sysid.windows.identify_windows` as records."""
+    import warnings
+
+    from sysid.errors import SysidWarning
+    from sysid.plant_id import dof_signals, excitation_for, ident_rows
+    from sysid.windows import identify_windows, track_table
+
+    cfg = log.config or {}
+    frame = log.stabilizer.iloc[ident_rows(log.stabilizer)]
+    sig = dof_signals(frame, d_m=float(cfg.get("d_m", 0.06)), actuator_arm_m=float(cfg.get("actuator_arm_m", 0.03)),
+                      force_constant_n_per_a=cfg.get("force_constant_n_per_a", 10.0), current=params["current"])
+    kw = {k: v for k, v in params.items() if k in ("band_hz", "max_pairs", "n_pairs", "estimator")}
+    robot = None
+    try:
+        robot = log.robot
+    except Exception:  # noqa: BLE001 - the robot channel is optional
+        robot = None
+    out = {}
+    for dof in ("tau", "phi"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SysidWarning)
+            res = identify_windows(sig[f"u_{dof}"], sig[dof], float(cfg["fs_hz"]), window_s=window_s,
+                                   excitation=excitation_for(cfg.get("excitation"), dof), robot=robot, **kw)
+        out[dof] = track_table(res).to_dict("records")
+    return out
 
 
 def _pair_table(results) -> list[dict]:
