@@ -116,62 +116,66 @@ def _first_t(t: np.ndarray, mask: np.ndarray) -> float | None:
     return float(t[idx[0]]) if idx.size else None
 
 
-def _stats(topic: str, ns: np.ndarray, nominal_dt: float | None) -> ChannelStats:
+def _check_times(topic: str, df: pd.DataFrame, nominal_dt: float | None, out: list[Finding]) -> ChannelStats:
+    """Time-order, gap and jitter findings of one channel, and its rate statistics.
+
+    Works on the integer intervals ``d = diff(log_time_ns)``; each check first looks at the
+    minimum and maximum (two reductions) and builds masks only when something is off.
+    """
+    ns = df["log_time_ns"].to_numpy()
     n = ns.shape[0]
     if n < 2:
         return ChannelStats(topic, n, 0.0, float("nan"), float("nan"), float("nan"), float("nan"))
+    t1 = df["t"].to_numpy()[1:]  # interval k ends at sample k + 1
     d = np.diff(ns)
-    dt = d.astype(np.float64) * 1e-9
+    d_min, d_max = int(d.min()), int(d.max())
+    med = d_min if d_min == d_max else int(np.median(d))
+    ref = int(round(nominal_dt * 1e9)) if nominal_dt else med  # nominal period [ns]
+    if d_min < 0:
+        back = d < 0
+        out.append(Finding("time_order", topic, "error",
+                           f"{int(back.sum())} log times go backwards (largest step back {-d_min * 1e-9:.6g} s)",
+                           int(back.sum()), _first_t(t1, back)))
+    if d_min <= 0 <= d_max:
+        dup = d == 0
+        if dup.any():
+            out.append(Finding("duplicate_time", topic, "error", f"{int(dup.sum())} duplicated log times",
+                               int(dup.sum()), _first_t(t1, dup)))
+    regular_only = ref > 0 and d_min > 0.5 * ref and d_max <= 1.5 * ref
+    if ref > 0 and d_max > 1.5 * ref:
+        gap = d > 1.5 * ref
+        missing = int(np.round(d[gap] / ref).sum() - gap.sum())
+        out.append(Finding("time_gap", topic, "warning",
+                           f"{int(gap.sum())} gaps longer than 1.5 sample periods ({ref * 1e-3:.4g} us), "
+                           f"about {missing} samples missing; longest {d_max * 1e-9:.6g} s",
+                           missing, _first_t(t1, gap)))
+    if ref > 0:
+        regular = None if regular_only else (d > 0.5 * ref) & (d <= 1.5 * ref)
+        dr = d if regular is None else d[regular]
+        # std from integer ns deviations, so a perfectly regular stream gives exactly 0
+        std_s = float((dr - med).std()) * 1e-9 if dr.size else float("nan")
+        tol = JITTER_FRACTION * ref
+        if not (d_min >= ref - tol and d_max <= ref + tol):
+            jit = np.abs(d - ref) > tol
+            if regular is not None:
+                jit &= regular
+            if jit.any():
+                out.append(Finding("jitter", topic, "warning",
+                                   f"{int(jit.sum())} of {dr.size} sample intervals deviate more than "
+                                   f"{JITTER_FRACTION:.0%} from {ref * 1e-3:.4g} us (std {std_s * 1e6:.3g} us)",
+                                   int(jit.sum()), _first_t(t1, jit)))
+    else:
+        std_s = float("nan")
     duration = float(ns[-1] - ns[0]) * 1e-9
-    med = float(np.median(dt))
-    ref = nominal_dt or med
-    sel = (dt > 0.5 * ref) & (dt < 1.5 * ref)
-    # std from integer ns deviations, so a perfectly regular stream gives exactly 0
-    regular = (d[sel] - int(np.median(d))).astype(np.float64) * 1e-9
     return ChannelStats(
         topic=topic,
         n=n,
         duration_s=duration,
         rate_hz=(n - 1) / duration if duration > 0 else float("nan"),
-        dt_median_s=med,
-        dt_std_s=float(regular.std()) if regular.size else float("nan"),
-        dt_max_s=float(dt.max()),
+        dt_median_s=med * 1e-9,
+        dt_std_s=std_s,
+        dt_max_s=d_max * 1e-9,
     )
-
-
-def _check_times(topic: str, df: pd.DataFrame, nominal_dt: float | None, out: list[Finding]) -> None:
-    ns = df["log_time_ns"].to_numpy()
-    t = df["t"].to_numpy()
-    if ns.shape[0] < 2:
-        return
-    d = np.diff(ns)
-    back = d < 0
-    if back.any():
-        out.append(Finding("time_order", topic, "error",
-                           f"{int(back.sum())} log times go backwards (largest step back {-d.min() * 1e-9:.6g} s)",
-                           int(back.sum()), _first_t(t[1:], back)))
-    dup = d == 0
-    if dup.any():
-        out.append(Finding("duplicate_time", topic, "error", f"{int(dup.sum())} duplicated log times",
-                           int(dup.sum()), _first_t(t[1:], dup)))
-    ref = nominal_dt or float(np.median(d)) * 1e-9
-    if ref <= 0:
-        return
-    dts = d.astype(np.float64) * 1e-9
-    gap = dts > 1.5 * ref
-    if gap.any():
-        missing = int(np.round(dts[gap] / ref).sum() - gap.sum())
-        out.append(Finding("time_gap", topic, "warning",
-                           f"{int(gap.sum())} gaps longer than 1.5 sample periods ({ref * 1e6:.4g} us), "
-                           f"about {missing} samples missing; longest {dts.max():.6g} s",
-                           missing, _first_t(t[1:], gap)))
-    regular = (dts > 0.5 * ref) & (dts <= 1.5 * ref)
-    jit = regular & (np.abs(dts - ref) > JITTER_FRACTION * ref)
-    if jit.any():
-        out.append(Finding("jitter", topic, "warning",
-                           f"{int(jit.sum())} of {int(regular.sum())} sample intervals deviate more than "
-                           f"{JITTER_FRACTION:.0%} from {ref * 1e6:.4g} us (std {dts[regular].std() * 1e6:.3g} us)",
-                           int(jit.sum()), _first_t(t[1:], jit)))
 
 
 def _check_values(topic: str, df: pd.DataFrame, out: list[Finding]) -> None:
@@ -239,8 +243,7 @@ def run_checks(topics: Mapping[str, pd.DataFrame], config: Mapping[str, Any],
     fs = config.get("fs_hz")
     for topic, df in topics.items():
         nominal = 1.0 / fs if fs and topic in (TOPIC_STABILIZER, TOPIC_TRUTH) else None
-        stats.append(_stats(topic, df["log_time_ns"].to_numpy(), nominal))
-        _check_times(topic, df, nominal, findings)
+        stats.append(_check_times(topic, df, nominal, findings))
         _check_values(topic, df, findings)
         if topic == TOPIC_STABILIZER:
             _check_stabilizer(df, findings)

@@ -143,7 +143,8 @@ def gather_records(buf: np.ndarray, offsets: np.ndarray, schema: MessageSchema, 
     buf : ndarray of uint8, shape (n_bytes,)
         Uncompressed chunk records.
     offsets : ndarray of uint64, shape (n,)
-        Byte offsets of the channel's Message records in ``buf`` (from the message index).
+        Byte offsets of the channel's Message records in ``buf`` (from the message index), in
+        any order; the records come back in file order.
 
     Raises
     ------
@@ -157,10 +158,13 @@ def gather_records(buf: np.ndarray, offsets: np.ndarray, schema: MessageSchema, 
     if buf.size < rec.itemsize or int(offsets.max()) > buf.size - rec.itemsize:
         raise ChunkDamage("message index points past the end of the chunk")
     first = int(offsets[0])
-    if n == 1 or (int(offsets[-1]) - first == (n - 1) * rec.itemsize and np.all(np.diff(offsets) == rec.itemsize)):
+    d = np.diff(offsets.astype(np.int64))
+    if n == 1 or (int(offsets[-1]) - first == (n - 1) * rec.itemsize and bool((d == rec.itemsize).all())):
         # the channel's records lie back to back: one structured frombuffer, no copy
         out = np.frombuffer(buf, dtype=rec, count=n, offset=first)
     else:
+        if not bool((d > 0).all()):
+            offsets = np.sort(offsets)  # file order (message indexes are usually in it already)
         # every byte position as the start of a record: a zero-copy, overlapping view of opaque
         # records (a void gather is a plain memcpy per row, ~8x faster than a structured one)
         view = np.ndarray(shape=(buf.size - rec.itemsize + 1,), dtype=np.dtype(f"V{rec.itemsize}"),

@@ -58,11 +58,6 @@ __all__ = ["read_log"]
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
 
 
-def _sorted(offsets: np.ndarray) -> np.ndarray:
-    """Offsets in file order (message indexes are usually in it already)."""
-    return offsets if offsets.shape[0] < 2 or bool(np.all(offsets[1:] > offsets[:-1])) else np.sort(offsets)
-
-
 def _fmt_time(ns: int | None, t0: int) -> str:
     return "?" if ns is None else f"{(ns - t0) * 1e-9:.3f} s"
 
@@ -163,6 +158,7 @@ class _Decoder:
         self.raw_cols: dict[int, RawCollector] = {}
         self.counts = counts
         self.malformed: dict[int, int] = {}  # channel id -> messages that do not fit their schema
+        self._record_size: dict[int, int] = {}  # channel id -> bytes of one ESU message record
 
     def _schema_collector(self, cid: int, schema: MessageSchema) -> SchemaCollector:
         if cid not in self.schema_cols:
@@ -187,12 +183,14 @@ class _Decoder:
         """True when the index accounts for all ``size`` bytes of a chunk (ESU records only)."""
         total = 0
         for cid, entries in index.items():
-            ch = self.plan.channels.get(cid)
-            sc = self.plan.schemas.get(ch.schema_id) if ch is not None else None
-            ours = schema_for_name(sc.name) if sc is not None else None
-            if ours is None:
-                return False
-            total += entries.shape[0] * ours.record_dtype.itemsize
+            if cid not in self._record_size:
+                ch = self.plan.channels.get(cid)
+                sc = self.plan.schemas.get(ch.schema_id) if ch is not None else None
+                ours = schema_for_name(sc.name) if sc is not None else None
+                if ours is None:
+                    return False  # not cached: the channel record may still come
+                self._record_size[cid] = ours.record_dtype.itemsize
+            total += entries.shape[0] * self._record_size[cid]
         return total == size
 
     def chunk(self, buf: np.ndarray, ref: ChunkRef) -> None:
@@ -211,7 +209,7 @@ class _Decoder:
             if all(isinstance(k, MessageSchema) for _, k, _ in work):
                 # validate everything first so a damaged chunk adds nothing
                 try:
-                    pulled = [(cid, k, gather_records(buf, _sorted(e["offset"]), k, cid)) for cid, k, e in work]
+                    pulled = [(cid, k, gather_records(buf, e["offset"], k, cid)) for cid, k, e in work]
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
                     self._walk(buf)
                     return
