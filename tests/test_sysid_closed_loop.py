@@ -76,3 +76,35 @@ def test_two_stage_with_random_excitation(config):
     two = DofIdentifier(estimator="two-stage", **kw).fit(u, y, FS, r=r)
     e = errors(two.model_, TRUTH.tau)
     assert all(e[k] < TWICE[k] for k in TWICE), e
+
+
+def test_plant_identifier_on_a_closed_loop_stabilizer_frame(config):
+    """mode 3 in the frame -> closed loop; r from exc_l/exc_r; periodic estimator; both DOF."""
+    import pandas as pd
+
+    from sysid import PlantIdentifier, dof_forces_to_currents
+
+    rng = np.random.default_rng(6)
+    out = {}
+    descs = {}
+    for dof, amp, noise in (("tau", 25.0, 5e-6), ("phi", 0.75, 5e-6 * np.sqrt(2) / 0.06)):
+        exc = multisine(FS, 2.0, 25, 3.0, 80.0, phase="random", rng=rng, amplitude=amp)
+        u, y = simulate_closed_loop(TRUTH.dof(dof), controller_feedback(config, dof), exc.signal, FS, rng,
+                                    white_std=noise)
+        out[dof] = (exc.signal, u, y)
+        descs[dof] = exc.description
+    (r_t, u_t, tau), (r_p, u_p, phi) = out["tau"], out["phi"]
+    i_l, i_r = dof_forces_to_currents(u_t, u_p, 0.03, 10.0)
+    e_l, e_r = dof_forces_to_currents(r_t, r_p, 0.03, 10.0)
+    n = tau.size
+    frame = pd.DataFrame({"x_l": tau + 0.03 * phi, "x_r": tau - 0.03 * phi, "i_des_l": i_l, "i_des_r": i_r,
+                          "exc_l": e_l, "exc_r": e_r, "mode": np.full(n, 3, dtype=np.uint8)})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pid = PlantIdentifier(n_pairs=1).fit(frame, fs_hz=FS, excitation=descs)
+    assert pid.closed_loop_ and "closed loop" in pid.model_.provenance.method
+    for dof in ("tau", "phi"):
+        e = errors(pid.model_.dof(dof), TRUTH.dof(dof))
+        assert all(e[k] < TWICE[k] for k in TWICE), (dof, e)
