@@ -24,17 +24,17 @@ def read_json_file(path: str | Path, parse: Callable[[str], T], what: str) -> T:
 
 
 def load_model(path: str | Path) -> Any:
-    """A :class:`sysid.PlantModel` from JSON (``esu identify -o``)."""
-    from sysid.model import PlantModel
+    """A :class:`sysid.PlantModel` from JSON (``esu identify -o``); :func:`controller.files.load_plant`."""
+    from controller.files import load_plant
 
-    return read_json_file(path, PlantModel.from_json, "plant model (esu identify -o model.json)")
+    return load_plant(path)
 
 
 def load_controller(path: str | Path) -> Any:
-    """A :class:`controller.ControllerConfig` from JSON (``esu tune -o``)."""
-    from controller.config import ControllerConfig
+    """A :class:`controller.ControllerConfig` from JSON (``esu tune -o``); :func:`controller.files.load_controller`."""
+    from controller.files import load_controller as _load
 
-    return read_json_file(path, ControllerConfig.from_json, "controller (esu tune -o controller.json)")
+    return _load(path)
 
 
 def load_spec(path: str | Path) -> Any:
