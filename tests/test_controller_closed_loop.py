@@ -6,15 +6,18 @@ import control
 import numpy as np
 import pytest
 
-from controller import Stabilizer, discretize_dof, tune
+from controller import ControllerConfig, DofControllerParams, Stabilizer, discretize_dof
 from controller.response import discrete_plant
 from sysid.model import PlantModel
 
 
 @pytest.fixture(scope="module")
 def design():
+    # tune(PlantModel.nominal()) rounded (the tuner is tested in test_controller_tuning)
     plant = PlantModel.nominal()
-    return plant, tune(plant).config
+    tau = DofControllerParams(kp=112703.8, ki=3540694.0, g=4.699e10, omega_c=753.98224, zeta_c=0.5)
+    phi = DofControllerParams(kp=112.7038, ki=3540.694, g=4.699e7, omega_c=753.98224, zeta_c=0.5)
+    return plant, ControllerConfig(tau=tau, phi=phi)
 
 
 def _simulate(plant, cfg, tau_d, enable_at=0):

@@ -77,12 +77,12 @@ def test_p_gain_matches_closed_form_without_delay():
 
 def test_refuses_unreachable_damping_with_reason():
     with pytest.raises(TuningError, match="reaches resonance damping 0.4"):
-        tune(PlantModel.nominal(), TuningOptions(target_damping=0.4))
+        tune(PlantModel.nominal(), TuningOptions(target_damping=0.4, min_target_resonance_hz=110.0))
 
 
 def test_refuses_when_delay_leaves_no_stable_design():
-    with pytest.raises(TuningError, match="tau: at 120 Hz: no PPF gain in the window .* gives a stable loop.* at 60 Hz: "):
-        tune(PlantModel.nominal(), delay_samples=6)
+    with pytest.raises(TuningError, match="tau: at 120 Hz: no PPF gain in the window .* gives a stable loop.* at 100 Hz: "):
+        tune(PlantModel.nominal(), TuningOptions(min_target_resonance_hz=100.0), delay_samples=6)
 
 
 def test_lowers_the_target_when_a_sub_sample_delay_costs_the_margins():
