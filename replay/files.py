@@ -7,7 +7,7 @@ from typing import Any, Callable, TypeVar
 
 from replay.errors import ReplayFileError
 
-__all__ = ["read_json_file", "load_model", "load_controller", "load_spec"]
+__all__ = ["read_json_file", "load_model", "load_controller", "load_spec", "load_sensor"]
 
 T = TypeVar("T")
 
@@ -42,3 +42,10 @@ def load_spec(path: str | Path) -> Any:
     from replay.metrics import Spec
 
     return read_json_file(path, Spec.from_json, "replay spec")
+
+
+def load_sensor(path: str | Path) -> Any:
+    """A :class:`replay.SensorModel` from JSON (``sensor_model.json`` of ``esu replay --report``)."""
+    from replay.sensor import SensorModel
+
+    return read_json_file(path, SensorModel.from_json, "sensor model")

@@ -147,11 +147,20 @@ class SensorModel:
             )
         keys = ("noise_std_m", "noise_ar", "quantization_m", "delay_samples", "source", "coloured_std_m",
                 "coloured_corner_hz")
+        unknown = set(d) - set(keys) - {"schema", "schema_version"}
+        if unknown:
+            raise ReplayInputError(f"unknown sensor model keys {sorted(unknown)}; expected some of {list(keys)}")
         return cls(**{k: d[k] for k in keys if k in d})
 
     @classmethod
     def from_json(cls, text: str) -> "SensorModel":
-        return cls.from_dict(json.loads(text))
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ReplayInputError(f"sensor model file is not valid JSON: {exc}") from exc
+        if not isinstance(d, dict):
+            raise ReplayInputError("sensor model JSON must be an object (SensorModel.to_json)")
+        return cls.from_dict(d)
 
 
 def ar_fit(x: np.ndarray, order: int = 2) -> tuple[tuple[float, ...], float]:

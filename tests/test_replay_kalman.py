@@ -152,3 +152,13 @@ def test_slow_noise_component_and_quiet_segment():
     late = robot.assign(tcp_pose_0=np.clip(t - 0.1, 0, 1.4) * 0.1)  # no still start: after the stop + ring-down
     t0, t1 = quiet_segment(late)
     assert t0 == pytest.approx(1.5 + 1.0, abs=0.01) and t1 == pytest.approx(3.998 - 0.05, abs=0.01)
+
+
+def test_sensor_model_json_round_trip():
+    s = SensorModel(noise_std_m=2e-6, noise_ar=(0.3,), quantization_m=1e-7, delay_samples=1, source="x",
+                    coloured_std_m=1e-6, coloured_corner_hz=4.0)
+    assert SensorModel.from_json(s.to_json()) == s
+    with pytest.raises(ReplayInputError, match="unknown sensor model keys"):
+        SensorModel.from_dict({"schema_version": "1.0", "sigma": 1.0})
+    with pytest.raises(ReplayInputError, match="schema_version"):
+        SensorModel.from_dict({"schema_version": "2.0"})
