@@ -20,8 +20,8 @@ from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch
 from sysid.ml import MlFit, ml_fit
 from sysid.model import DofModel, PlatformMode, RobotPair
 from sysid.rational import complex_modes
+from sysid.stabilization import best_delay_sk, stabilization_diagram
 from sysid.subspace import SubspaceResult, subspace_modes
-from sysid.stabilization import StabilizationDiagram, best_delay_sk, stabilization_diagram
 from sysid.validation import Validation, validate
 
 __all__ = ["DofIdentifier"]
