@@ -212,9 +212,9 @@ class LogWriter:
         if order.size:
             # chunk boundaries: a new chunk whenever the running size passes chunk_size
             end = np.cumsum(size[order])
-            chunk_of = (end - 1) // self.chunk_size
-            for c in np.unique(chunk_of):
-                self._write_chunk(order[chunk_of == c], part, row, size)
+            chunk_of = (end - 1) // self.chunk_size  # non-decreasing: split where it steps
+            for sel in np.split(order, np.flatnonzero(np.diff(chunk_of)) + 1):
+                self._write_chunk(sel, part, row, size)
         written = np.zeros(keys.shape[0], dtype=bool)
         written[order] = True
         keep, start = [], 0
