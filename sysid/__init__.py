@@ -3,6 +3,7 @@
 Works on numpy arrays and pandas DataFrames handed over by its caller; never reads files.
 """
 
+from sysid.bootstrap import BootstrapResult, bootstrap_periods
 from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.coordinates import currents_to_dof_forces, dof_forces_to_currents, sensors_to_dof
 from sysid.errors import ModelError, SysidError, SysidWarning
@@ -28,6 +29,7 @@ from sysid.windows import WindowResult, identify_windows, track_table
 
 __all__ = [
     "SCHEMA_VERSION",
+    "BootstrapResult",
     "DofIdentifier",
     "DofModel",
     "Excitation",
@@ -46,6 +48,7 @@ __all__ = [
     "SysidWarning",
     "Validation",
     "WindowResult",
+    "bootstrap_periods",
     "currents_to_dof_forces",
     "dof_forces_to_currents",
     "dof_signals",

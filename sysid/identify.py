@@ -309,6 +309,8 @@ class DofIdentifier:
         else:
             n_hold = int(self.holdout_fraction * n)
             n_fit = n - n_hold
+        self.excitation_ = desc
+        self.n_fit_ = int(n_fit)
         frf_all = self._frf(u, y, float(fs_hz), desc, r, controller_frf, n_fit)
         frf = self._check_band(frf_all)
         self.frf_all_ = frf_all

@@ -200,3 +200,22 @@ def test_other_excitations_and_sample_rates(kind):
     assert rel_err(m.platform.zeta, truth.platform.zeta) < 0.1
     assert rel_err(m.robot_pairs[0].pole_f_hz, q.pole_f_hz) < 0.01
     assert rel_err(m.robot_pairs[0].zero_f_hz, q.zero_f_hz) < 0.01
+
+
+def test_bootstrap_over_periods_agrees_with_the_ml_covariance():
+    from sysid import bootstrap_periods
+
+    exc, y = open_loop_data(TRUTH.tau, seed=3, duration_s=30.0, white=3e-6, coloured=3e-6)
+    idf = DofIdentifier(holdout_fraction=0.0, subspace_check=False).fit(exc.signal, y, FS, excitation=exc.description)
+    b = bootstrap_periods(idf, exc.signal, y, n_boot=60, rng=np.random.default_rng(0))
+    m, p = idf.model_, idf.model_.robot_pairs[0]
+    assert b.n_periods == 12 and b.samples.shape[0] >= 55
+    # two independent uncertainty estimates of the same fit agree within a factor 2
+    for boot, ml in ((b.std["platform_f_hz"], m.platform.f_hz_std), (b.std["platform_zeta"], m.platform.zeta_std),
+                     (b.std["pair0_pole_f_hz"], p.pole_f_hz_std), (b.std["pair0_zero_f_hz"], p.zero_f_hz_std)):
+        assert 0.5 < boot / ml < 2.0, (boot, ml)
+    from sysid import SysidError
+
+    short = DofIdentifier().fit(exc.signal[:40000], y[:40000], FS, excitation=exc.description)
+    with pytest.raises(SysidError, match="at least 4"):
+        bootstrap_periods(short, exc.signal[:40000], y[:40000], rng=np.random.default_rng(0))
