@@ -14,6 +14,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", metavar="DIR", help="write the figures (Fig. 4 cases, loop) into DIR")
     parser.add_argument("--robustness", action="store_true",
                         help="also: worst-case margins over the plant family and the robot-interaction-vs-mass check")
+    parser.add_argument("--robot-mass-kg", type=float, default=8.0,
+                        help="robot modal mass [kg] of the family's two-mass models (default 8, as PlantModel.nominal)")
     parser.add_argument("--json", action="store_true", help="print the analysis as JSON")
 
 
@@ -52,14 +54,16 @@ def run(args: argparse.Namespace) -> int:
         m0 = plant.tau.mass
         families = {}
         for dof, scale in (("tau", 1.0), ("phi", plant.phi.mass / m0)):
-            rep = evaluate_family(config, plant_family((m0,), zeta_p=(0.005, 0.01, 0.02), inertia_scale=scale), dof)
+            fam = plant_family((m0,), zeta_p=(0.005, 0.01, 0.02), inertia_scale=scale, robot_mass_kg=args.robot_mass_kg)
+            rep = evaluate_family(config, fam, dof)
             families[dof] = {
                 "worst_gain_margin": rep.worst_gain_margin, "worst_phase_margin": rep.worst_phase_margin,
                 "worst_modulus_margin": rep.worst_modulus_margin, "unstable": rep.unstable,
             }
         progress("loop: robot interaction vs stabilized mass (tau)")
-        study = mass_interaction_study(config, m0)
+        study = mass_interaction_study(config, m0, robot_mass_kg=args.robot_mass_kg)
         out["robustness"] = {
+            "robot_mass_kg": args.robot_mass_kg,
             "family_at_design_mass": families,
             "mass_study": [
                 {"mass_kg": s.mass_kg, "robot_free_modulus_margin": s.robot_free.modulus_margin,
