@@ -38,6 +38,19 @@ from logging_io.schema import (
 )
 from logging_io.writer import LogWriter
 
+# importers last: they build on the writer and schema above
+from logging_io.importers import (  # noqa: E402
+    ColumnMapping,
+    ConversionRecord,
+    ImportedLog,
+    ImportError_,
+    ImportOptions,
+    combine,
+    convert,
+    import_file,
+    list_signals,
+)
+
 __all__ = [
     "LogWriter",
     "read_log",
@@ -74,4 +87,13 @@ __all__ = [
     "LogFrameError",
     "LogArgumentError",
     "LogSalvageWarning",
+    "convert",
+    "import_file",
+    "combine",
+    "list_signals",
+    "ImportOptions",
+    "ColumnMapping",
+    "ImportedLog",
+    "ConversionRecord",
+    "ImportError_",
 ]
