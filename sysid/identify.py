@@ -22,7 +22,7 @@ from sysid.model import DofModel, PlatformMode, RobotPair
 from sysid.rational import complex_modes
 from sysid.stabilization import best_delay_sk, stabilization_diagram
 from sysid.subspace import SubspaceResult, subspace_modes
-from sysid.validation import Validation, validate
+from sysid.validation import Validation, nrmse_percent, simulate_dof, validate
 
 __all__ = ["DofIdentifier"]
 
@@ -400,13 +400,26 @@ class DofIdentifier:
         self.model_ = model
         self._cross_check(u[:n_fit], y[:n_fit], float(fs_hz))
         self.validation_: Validation | None = None
+        self.validation_by_order_: dict[int, float] = {}
         if n_hold > 0:
+            hold = slice(n - n_hold, n)
+            dec = max(1, int(fs_hz // (20 * max(self.band_hz_[1], 1.0))))
             try:
-                dec = max(1, int(fs_hz // (20 * max(self.band_hz_[1], 1.0))))
-                self.validation_ = validate(model, u, y, float(fs_hz), slice(n - n_hold, n), max_lag=self.max_lag,
-                                            decimate=dec)
+                self.validation_ = validate(model, u, y, float(fs_hz), hold, max_lag=self.max_lag, decimate=dec)
             except SysidError as exc:
                 self._warn(f"validation skipped: {exc}")
+            else:
+                # held-out simulation error of every candidate order (part of the order's justification)
+                for k, fit in sorted(fits.items()):
+                    yh = simulate_dof(fit.model, u, float(fs_hz))
+                    self.validation_by_order_[k] = nrmse_percent(y[hold], yh[hold])
+                self.order_reason_ += "; held-out NRMSE " + ", ".join(
+                    f"{k} pair(s) {v:.2f} %" for k, v in self.validation_by_order_.items())
+                best = min(self.validation_by_order_, key=self.validation_by_order_.get)
+                if self.validation_by_order_[best] < 0.9 * self.validation_by_order_[chosen]:
+                    self._warn(f"held-out validation prefers {best} pair(s) (NRMSE "
+                               f"{self.validation_by_order_[best]:.2f} % vs {self.validation_by_order_[chosen]:.2f} %) "
+                               f"over the chosen {chosen}: check the order (n_pairs=)")
         return self
 
 
