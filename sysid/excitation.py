@@ -86,6 +86,7 @@ def multisine(
     amplitude: float = 1.0,
     phase: str = "schroeder",
     line_step: int = 1,
+    lines: "list[int] | np.ndarray | None" = None,
     rng: np.random.Generator | None = None,
     unit: str = "N",
 ) -> Excitation:
@@ -114,6 +115,9 @@ def multisine(
         Phase law (random phases need ``rng``).
     line_step : int
         Excite every ``line_step``-th bin (>1 leaves detection lines for nonlinearity/noise).
+    lines : sequence of int, optional
+        Explicit FFT bins of one period to excite (overrides the band and ``line_step``; each
+        must lie in ``1 .. N/2 - 1``).
     rng : numpy.random.Generator, optional
         Source of random phases.
     """
@@ -130,7 +134,14 @@ def multisine(
         )
     k_min = max(1, int(math.ceil(f_min_hz * N / fs_hz - 1e-9)))
     k_max = min(N // 2 - (1 if N % 2 == 0 else 0), int(math.floor(f_max_hz * N / fs_hz + 1e-9)))
-    lines = np.arange(k_min, k_max + 1, max(1, int(line_step)))
+    if lines is not None:
+        chosen = np.unique(np.asarray(lines, dtype=int))
+        if chosen.size == 0 or chosen.min() < 1 or chosen.max() > (N - 1) // 2:
+            raise SysidError(f"multisine lines must be FFT bins in 1..{(N - 1) // 2} of the {N}-sample period; "
+                             f"found {lines!r}")
+        lines = chosen
+    else:
+        lines = np.arange(k_min, k_max + 1, max(1, int(line_step)))
     if lines.size == 0:
         raise SysidError(
             f"no FFT line of a {period_s} s period falls in ({f_min_hz}, {f_max_hz}) Hz; use a longer period"

@@ -79,3 +79,12 @@ def test_bad_excitation_parameters_raise_sysid_error(call):
     with pytest.raises(SysidError) as ei:
         call()
     assert isinstance(ei.value, EsuError) and isinstance(ei.value, ValueError)
+
+
+def test_multisine_with_explicit_lines():
+    x, d = multisine(FS, 1.0, 2, 1.0, 100.0, lines=[7, 3, 19])
+    assert d["lines"] == [3, 7, 19] and d["f_min_hz"] == 3.0 and d["f_max_hz"] == 19.0
+    X = np.abs(np.fft.rfft(x[:5000]))
+    assert set(np.flatnonzero(X > 1e-9 * X.max())) == {3, 7, 19}
+    with pytest.raises(SysidError, match="FFT bins"):
+        multisine(FS, 1.0, 2, 1.0, 100.0, lines=[0, 5])
