@@ -33,7 +33,6 @@ import scipy.linalg
 import scipy.optimize
 
 from replay.errors import ReplayDataError, ReplayInputError
-from replay.kernel import linear_ss_kernel
 from replay.plant import transmissibility_discrete
 from sysid.model import DofModel, StateSpaceArrays
 
@@ -115,11 +114,33 @@ def tool_motion(km: KalmanModel, z: np.ndarray) -> np.ndarray:
     """
     if km.w_row is not None:
         return z @ km.w_row[0]
-    d = np.ascontiguousarray(z[:, int(np.argmax(km.d_row[0]))].reshape(-1, 1))
+    col = int(np.argmax(km.d_row[0]))
     T = km.T
-    y = np.empty((d.shape[0], 1))
-    linear_ss_kernel(T.A, T.B, T.C, T.D, d, y, _static_state(T, float(d[0, 0])))
-    return y[:, 0]
+    c = np.ascontiguousarray
+    out = np.empty(z.shape[0])
+    _siso_column_sim(c(T.A), c(T.B[:, 0]), c(T.C[0]), _static_state(T, float(z[0, col])), z, col, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _siso_column_sim(A, b, c, x0, z, col, out):  # pragma: no cover - compiled
+    """``x[k+1] = A x + b z[k, col]``, ``out[k] = c . x[k]`` (strictly proper SISO, from ``x0``)."""
+    n = A.shape[0]
+    x = x0.copy()
+    xn = np.zeros(n)
+    for k in range(z.shape[0]):
+        acc = 0.0
+        for j in range(n):
+            acc += c[j] * x[j]
+        out[k] = acc
+        u = z[k, col]
+        for i in range(n):
+            acc = b[i] * u
+            for j in range(n):
+                acc += A[i, j] * x[j]
+            xn[i] = acc
+        for i in range(n):
+            x[i] = xn[i]
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,47 +168,80 @@ def steady_state(km: KalmanModel) -> SteadyState:
     return SteadyState(P, P_f, K, G, S)
 
 
+@numba.njit(cache=True, inline="always")
+def _predict(F, zf, nt, zp):  # pragma: no cover - compiled
+    """``zp = F zf`` using the structure ``F = [[A_T, B_T e_d'], [0, F_d]]``."""
+    d = zf[nt]
+    for i in range(nt):  # x_T <- A_T x_T + B_T d
+        acc = F[i, nt] * d
+        for j in range(nt):
+            acc += F[i, j] * zf[j]
+        zp[i] = acc
+    v = zf[nt + 1]
+    a = zf[nt + 2]
+    zp[nt] = d + v + 0.5 * a  # white-jerk model (derivatives scaled by T)
+    zp[nt + 1] = v + a
+    zp[nt + 2] = a
+
+
 @numba.njit(cache=True)
-def _filter_kernel(F, H, K, y, z0, z_f, z_p):  # pragma: no cover - compiled
-    """Fixed-gain filter using the model's structure: ``F = [[A_T, B_T e_d'], [0, F_d]]``."""
+def _filter_kernel(F, H, K, y, z0, z_f, z_p, store_pred):  # pragma: no cover - compiled
+    """Fixed-gain filter; fills ``z_f`` (and ``z_p`` when ``store_pred``); returns ``sum(nu^2)``."""
     n = z0.shape[0]
     nt = n - 3
     zp = z0.copy()
+    zf = np.zeros(n)
+    ss = 0.0
     for k in range(y.shape[0]):
         innov = y[k]
         for j in range(n):
             innov -= H[0, j] * zp[j]
+        ss += innov * innov
         for j in range(n):
-            z_p[k, j] = zp[j]
-            z_f[k, j] = zp[j] + K[j, 0] * innov
-        d = z_f[k, nt]
-        for i in range(nt):  # x_T <- A_T x_T + B_T d
-            acc = F[i, nt] * d
-            for j in range(nt):
-                acc += F[i, j] * z_f[k, j]
-            zp[i] = acc
-        v = z_f[k, nt + 1]
-        a = z_f[k, nt + 2]
-        zp[nt] = d + v + 0.5 * a  # white-jerk model (derivatives scaled by T)
-        zp[nt + 1] = v + a
-        zp[nt + 2] = a
+            if store_pred:
+                z_p[k, j] = zp[j]
+            zf[j] = zp[j] + K[j, 0] * innov
+            z_f[k, j] = zf[j]
+        _predict(F, zf, nt, zp)
+    return ss
 
 
 @numba.njit(cache=True)
-def _smoother_kernel(G, z_f, z_p, z_s):  # pragma: no cover - compiled
-    """``z_s[k] = z_f[k] + G (z_s[k+1] - z_p[k+1])`` with ``z_p[k+1] = F z_f[k]`` from the filter."""
-    N, n = z_f.shape
-    for j in range(n):
-        z_s[N - 1, j] = z_f[N - 1, j]
+def _innovation_energy(F, H, K, y, z0):  # pragma: no cover - compiled
+    """``sum(nu^2)`` of the fixed-gain filter without storing any state history."""
+    n = z0.shape[0]
+    nt = n - 3
+    zp = z0.copy()
+    zf = np.zeros(n)
+    ss = 0.0
+    for k in range(y.shape[0]):
+        innov = y[k]
+        for j in range(n):
+            innov -= H[0, j] * zp[j]
+        ss += innov * innov
+        for j in range(n):
+            zf[j] = zp[j] + K[j, 0] * innov
+        _predict(F, zf, nt, zp)
+    return ss
+
+
+@numba.njit(cache=True)
+def _smoother_in_place(F, G, z):  # pragma: no cover - compiled
+    """RTS backward pass over filtered states ``z`` (overwritten by the smoothed ones):
+    ``z_s[k] = z_f[k] + G (z_s[k+1] - F z_f[k])`` (``F z_f[k]`` recomputed, not stored)."""
+    N, n = z.shape
+    nt = n - 3
+    zp = np.zeros(n)
     diff = np.zeros(n)
     for k in range(N - 2, -1, -1):
+        _predict(F, z[k], nt, zp)
         for i in range(n):
-            diff[i] = z_s[k + 1, i] - z_p[k + 1, i]
+            diff[i] = z[k + 1, i] - zp[i]
         for i in range(n):
-            acc = z_f[k, i]
+            acc = z[k, i]
             for j in range(n):
                 acc += G[i, j] * diff[j]
-            z_s[k, i] = acc
+            z[k, i] = acc
 
 
 def _initial_state(km: KalmanModel, y0: float) -> np.ndarray:
@@ -201,34 +255,44 @@ def _initial_state(km: KalmanModel, y0: float) -> np.ndarray:
     return z0
 
 
+def _checked(y: np.ndarray) -> np.ndarray:
+    y = np.ascontiguousarray(np.asarray(y, dtype=float))
+    if y.ndim != 1 or y.size < 2 or not np.all(np.isfinite(y)):
+        raise ReplayDataError(f"a finite measurement of shape (n,) with n >= 2 expected; found shape {y.shape}")
+    return y
+
+
 def fixed_gain_filter(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Steady-state Kalman filter over ``y (N,)`` (scaled units).
 
     Returns the filtered and the predicted states, both ``(N, n)``.
     """
-    y = np.ascontiguousarray(np.asarray(y, dtype=float))
-    if y.ndim != 1 or y.size < 2 or not np.all(np.isfinite(y)):
-        raise ReplayDataError(f"a finite measurement of shape (n,) with n >= 2 expected; found shape {y.shape}")
+    y = _checked(y)
     n = km.F.shape[0]
     z_f = np.empty((y.size, n))
     z_p = np.empty((y.size, n))
-    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p)
+    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p, True)
     return z_f, z_p
 
 
 def fixed_gain_smoother(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> np.ndarray:
-    """Steady-state Rauch-Tung-Striebel smoother over ``y (N,)``; returns ``(N, n)`` states."""
-    z_f, z_p = fixed_gain_filter(km, ss, y)
-    z_s = np.empty_like(z_f)
-    _smoother_kernel(ss.G, z_f, z_p, z_s)
-    return z_s
+    """Steady-state Rauch-Tung-Striebel smoother over ``y (N,)``; returns ``(N, n)`` states.
+
+    One state history is kept: the forward pass writes the filtered states, the backward pass
+    overwrites them with the smoothed ones.
+    """
+    y = _checked(y)
+    z = np.empty((y.size, km.F.shape[0]))
+    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z, z[:1], False)
+    _smoother_in_place(km.F, ss.G, z)
+    return z
 
 
 def log_likelihood(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> float:
     """Gaussian log-likelihood of ``y`` from the innovations ``nu = y - H z_pred`` (steady ``S``)."""
-    _, z_p = fixed_gain_filter(km, ss, y)
-    nu = y - z_p @ km.H[0]
-    return float(-0.5 * (np.sum(nu**2) / ss.S + y.size * math.log(2 * math.pi * ss.S)))
+    y = _checked(y)
+    e = _innovation_energy(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])))
+    return float(-0.5 * (e / ss.S + y.size * math.log(2 * math.pi * ss.S)))
 
 
 def fit_process_noise(
