@@ -122,11 +122,10 @@ def frf_periodic(
     discard_periods : int
         Leading periods dropped as transient.
     smooth_lines : int, optional
-        Average the (co)variances over this many neighbouring excited lines (odd number). With
-        few periods the per-line variance has only ``2 (P - 1)`` degrees of freedom and weights
-        ``1 / var`` would be erratic; the noise spectrum is smooth, so pooling neighbours is
-        safe except right at a noise resonance. Default: 1 for ``P >= 6`` periods, else
-        ``2 ceil(6 / (P - 1)) + 1``.
+        Average the relative (co)variances ``s2/|.|^2`` over this many neighbouring excited lines
+        (odd number). With few periods the per-line variance has only ``2 (P - 1)`` degrees of
+        freedom and weights ``1 / var`` would be erratic. Default: 1 for ``P >= 6`` periods,
+        else ``2 ceil(6 / (P - 1)) + 1``.
 
     Returns
     -------
@@ -163,10 +162,14 @@ def frf_periodic(
     s2Y = np.sum(np.abs(dY) ** 2, axis=0) / (P - 1) / P
     s2YU = np.sum(dY * np.conj(dU), axis=0) / (P - 1) / P
     w = int(smooth_lines) if smooth_lines is not None else (1 if P >= 6 else 2 * math.ceil(6 / (P - 1)) + 1)
+    # relative (co)variances: var(H)/|H|^2 = rY + rU - 2 Re(rYU)
+    rY, rU, rYU = s2Y / np.abs(Ym) ** 2, s2U / np.abs(Um) ** 2, s2YU / (Ym * np.conj(Um))
     if w > 1 and k.size > w:
-        s2U, s2Y, s2YU = (_moving_average(a, w) for a in (s2U, s2Y, s2YU))
-    var = np.abs(H) ** 2 * (s2Y / np.abs(Ym) ** 2 + s2U / np.abs(Um) ** 2
-                            - 2.0 * np.real(s2YU / (Ym * np.conj(Um))))
+        # pool the RELATIVE variances: right for disturbance noise shaped by the plant (flat
+        # relative noise), conservative for white sensor noise (whose relative noise dips at a
+        # resonance); pooling absolute variances would understate the noise at a resonance
+        rY, rU, rYU = (_moving_average(a, w) for a in (rY, rU, rYU))
+    var = np.abs(H) ** 2 * (rY + rU - 2.0 * np.real(rYU))
     var = np.maximum(var, np.finfo(float).tiny)
     # coherence-equivalent of the periodic estimate: |Y|^2 / (|Y|^2 + per-period noise power)
     coh = np.abs(Ym) ** 2 / (np.abs(Ym) ** 2 + s2Y * P)
