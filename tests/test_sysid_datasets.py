@@ -81,7 +81,7 @@ def test_open_loop_datasets_meet_the_targets(name):
 
 @pytest.mark.xfail(strict=True, reason=(
     "known gap: on ident_closed_loop (3 periods, 2 N peak excitation, the controller's current 3.5x the "
-    "excitation) the platform frequency is off by 1.4 % (target 0.2 %) and no robot pair is resolved; "
+    "excitation) the platform frequency is off by 1.2 % (target 0.2 %) and no robot pair is resolved; "
     "the closed-loop FRF itself scatters 10-50 % around the modes"))
 def test_closed_loop_dataset_meets_twice_the_targets():
     log = _load("ident_closed_loop")
