@@ -54,7 +54,10 @@ def test_direct_method_is_biased_and_closed_loop_methods_are_not(config):
     K = controller_feedback(config, "tau")
     u, y = simulate_closed_loop(TRUTH.tau, K, exc.signal, FS, rng, white_std=10e-6, coloured_std=5e-6)
     kw = dict(n_pairs=1, min_coherence=0.0)
-    direct = DofIdentifier(estimator="H1", nperseg=int(10 * FS), **kw).fit(u, y, FS)
+    from sysid import SysidWarning
+
+    with pytest.warns(SysidWarning, match="chi2/dof"):  # the direct fit says it does not explain the data
+        direct = DofIdentifier(estimator="H1", nperseg=int(10 * FS), **kw).fit(u, y, FS)
     periodic = DofIdentifier(estimator="periodic", **kw).fit(u, y, FS, excitation=exc.description)
     indirect = DofIdentifier(estimator="indirect", **kw).fit(u, y, FS, excitation=exc.description, r=exc.signal,
                                                              controller_frf=controller_frf(config, "tau"))
