@@ -115,8 +115,10 @@ def main() -> None:
     run_closed_loop(plant, m_sat, w[:100], sensor, noise=sensor.noise(100, rng))  # compile / load cache
     t0 = time.perf_counter()
     noise = sensor.noise(n, rng, FS)  # the noise draw is part of a replay
+    t_noise = time.perf_counter() - t0
     out = run_closed_loop(plant, m_sat, w, sensor, noise=noise)
     t_loop = time.perf_counter() - t0
+    t_kernel = t_loop - t_noise
     # the filter part: fixed-gain Kalman filter + RTS smoother, both DOF (disturbance extraction)
     kms = [kalman_model(dof, FS, 1e-7, 10.0, blocked=True) for dof in (model.tau, model.phi)]
     sss = [steady_state(km) for km in kms]
@@ -130,8 +132,9 @@ def main() -> None:
     t_filter = time.perf_counter() - t0
     t_ours = t_loop + t_filter
     print(f"replay of {DURATION_S:.0f} s at {FS:.0f} Hz ({n} steps), nominal plant, tuned stabilizer")
-    print(f"  ours  noise draw + closed loop (saturation, anti-windup, thermal, quantization): {t_loop * 1e3:8.1f} ms"
-          f"  = {t_loop / n * 1e9:6.1f} ns/step")
+    print(f"  ours  sensor-noise draw (white + slow part, 2 sensors):                {t_noise * 1e3:8.1f} ms")
+    print(f"  ours  closed loop (saturation, anti-windup, thermal, quantization):    {t_kernel * 1e3:8.1f} ms"
+          f"  = {t_kernel / n * 1e9:6.1f} ns/step -> {DURATION_S / t_kernel:,.0f}x real time alone")
     print(f"  ours  fixed-gain Kalman filter + RTS smoother + T, 2 DOF (reference run): {t_filter * 1e3:8.1f} ms")
     print(f"  ours  total: {t_ours * 1e3:.1f} ms -> {DURATION_S / t_ours:,.0f}x faster than real time "
           f"(target >= 1000x: {'met' if DURATION_S / t_ours >= 1000 else 'NOT met'})")
@@ -147,7 +150,7 @@ def main() -> None:
           f"{best_filt / chunk * 1e9:.1f} ns/step (2 DOF) -> 60 s in {best * 1e3:.1f} ms = "
           f"{DURATION_S / best:,.0f}x real time")
     print(f"  machine load now: a dependent multiply-add chain takes {_chain_ns():.2f} ns/iteration "
-          "(about 1.3 ns on an idle 3 GHz core)")
+          "(4 cycles, about 1.9 ns, on an idle core of this 2.1 GHz machine)")
 
     # peer 1: scipy.signal.dlsim on the linear closed loop (no saturation, no quantization)
     A, B, C, D = linear_closed_loop(plant, m)
@@ -159,7 +162,7 @@ def main() -> None:
     lin = run_closed_loop(plant, m, w, SensorModel(), noise=noise)
     rel = np.max(np.abs(y_dlsim - lin.y_true)) / np.max(np.abs(lin.y_true))
     print(f"  scipy.signal.dlsim, linear part (one state-space system):              {t_dlsim * 1e3:8.1f} ms"
-          f"  -> ours (closed loop) is {t_dlsim / t_loop:.1f}x faster; max rel. difference of y {rel:.1e}")
+          f"  -> ours (closed loop) is {t_dlsim / t_kernel:.1f}x faster; max rel. difference of y {rel:.1e}")
 
     # peer 2: Python loops (Stabilizer.step + numpy plant; filterpy per sample), scaled per step
     n_py = int(1.0 * FS)
@@ -177,7 +180,7 @@ def main() -> None:
         kf.update(y_ref[k, 0])
     t_fp = (time.perf_counter() - t0) / n_py * n * 2  # two DOF
     print(f"  Python loop, Stabilizer.step + numpy plant (scaled from {n_py} steps):   {t_py:8.1f} s"
-          f"  -> ours is {t_py / t_loop:,.0f}x faster (max rel. difference {rel_py:.1e})")
+          f"  -> ours is {t_py / t_kernel:,.0f}x faster (max rel. difference {rel_py:.1e})")
     print(f"  Python loop, filterpy predict/update, 2 DOF (scaled, filter only):    {t_fp:8.1f} s"
           f"  -> ours (filter + smoother) is {t_fp / t_filter:,.0f}x faster")
 
