@@ -17,7 +17,10 @@ from replay.errors import ReplayDataError
 from replay.metrics import ErrorStats, error_stats
 from replay.predict import Prediction
 
-__all__ = ["Validation", "validate_prediction", "tolerance_um", "error_psd"]
+__all__ = ["Validation", "validate_prediction", "tolerance_um", "error_psd", "band_rms", "BANDS_HZ"]
+
+#: frequency bands [Hz] in which predicted and measured spectra are compared
+BANDS_HZ: tuple[tuple[float, float], ...] = ((0.0, 10.0), (10.0, 50.0), (50.0, 200.0), (200.0, 2500.0))
 
 
 def tolerance_um(truth_max_um: float, rel: float = 0.20, abs_um: float = 3.0) -> float:
@@ -29,6 +32,14 @@ def error_psd(e: np.ndarray, fs_hz: float, nperseg: int = 8192) -> tuple[np.ndar
     """One-sided Welch PSD of an error signal ``e (N,)`` [m] -> ``(f_hz, psd [m^2/Hz])``."""
     e = np.asarray(e, dtype=float)
     return scipy.signal.welch(e, fs=fs_hz, nperseg=min(nperseg, e.size))
+
+
+def band_rms(f_hz: np.ndarray, psd: np.ndarray, band: tuple[float, float]) -> float:
+    """RMS [same unit as sqrt(psd * Hz)] of a one-sided PSD in ``band``: ``sqrt(integral psd df)``."""
+    sel = (f_hz >= band[0]) & (f_hz < band[1])
+    if sel.sum() < 2:
+        return float("nan")
+    return float(np.sqrt(np.trapezoid(psd[sel], f_hz[sel])))
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,6 +100,17 @@ class Validation:
             "predicted_sensed_max_abs_e_tau_um": self.predicted_sensed.max_abs,
             "predicted_sensed_rms_e_tau_um": self.predicted_sensed.rms,
         }
+        bands = {}
+        for lo, hi in BANDS_HZ:
+            key = f"{lo:g}-{hi:g}_hz"
+            bands[key] = {
+                "predicted_sensed_um": band_rms(self.f_hz, self.psd_predicted_sensed, (lo, hi)) * 1e6,
+                "measured_sensed_um": band_rms(self.f_hz, self.psd_measured_sensed, (lo, hi)) * 1e6,
+            }
+            if self.psd_truth is not None:
+                bands[key]["predicted_true_um"] = band_rms(self.f_hz, self.psd_predicted_true, (lo, hi)) * 1e6
+                bands[key]["truth_um"] = band_rms(self.f_hz, self.psd_truth, (lo, hi)) * 1e6
+        out["band_rms_e_tau"] = bands
         if self.estimated is not None:
             out["measured_estimated_max_abs_e_tau_um"] = self.estimated.max_abs
             out["measured_estimated_rms_e_tau_um"] = self.estimated.rms

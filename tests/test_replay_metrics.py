@@ -82,3 +82,14 @@ def test_predict_static_offset_needs_the_static_spring_force():
                 "peak_force_n", "rms_force_n"):
         assert key in s
     assert s["reduction_factor"] == pytest.approx(100.0 / s["max_abs_e_tau_um"])
+
+
+def test_band_rms_of_white_noise_matches_closed_form():
+    """White noise of std s at fs: one-sided PSD 2 s^2/fs, so the RMS in [f1, f2) is s sqrt(2 (f2 - f1)/fs)."""
+    from replay.validation import band_rms, error_psd
+
+    rng = np.random.default_rng(5)
+    e = 3e-6 * rng.standard_normal(400_000)
+    f, p = error_psd(e, FS)
+    for lo, hi in ((10.0, 50.0), (200.0, 2500.0)):
+        assert band_rms(f, p, (lo, hi)) == pytest.approx(3e-6 * math.sqrt(2 * (hi - lo) / FS), rel=0.03)
