@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sysid.errors import SysidError
-from sysid.frf import discard_for_settling, frf_periodic
+from sysid.frf import frf_periodic
 from sysid.identify import DofIdentifier, single_thread_blas
 from sysid.ml import ml_fit
 
@@ -67,8 +67,7 @@ def bootstrap_periods(idf: DofIdentifier, u: np.ndarray, y: np.ndarray, *, n_boo
     fs = idf.frf_.fs_hz
     desc = idf.excitation_
     N = int(desc["period_samples"])
-    n_per = idf.n_fit_ // N
-    drop = discard_for_settling(N, n_per, fs, idf.settle_s)
+    n_per, drop = idf._periods(N, idf.n_fit_, fs)  # the same periods the fit used
     P = n_per - drop
     if P < 4:
         raise SysidError(f"bootstrap over periods needs at least 4 fitted periods; found {P}")

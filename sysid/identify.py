@@ -143,6 +143,11 @@ class DofIdentifier:
         self.warnings_.append(msg)
         warnings.warn(msg, SysidWarning, stacklevel=3)
 
+    def _periods(self, N: int, n_fit: int, fs_hz: float) -> tuple[int, int]:
+        """Whole periods in the fit part and how many lead periods are dropped for ``settle_s``."""
+        n_per = n_fit // N
+        return n_per, discard_for_settling(N, n_per, fs_hz, self.settle_s)
+
     def _frf(self, u, y, fs_hz, excitation, r, controller_frf, n_fit) -> Frf:
         est = self.estimator
         desc = dict(excitation or {})
@@ -158,16 +163,14 @@ class DofIdentifier:
             if self.resolution_hz is not None and fs_hz / N > self.resolution_hz * (1 + 1e-9):
                 raise SysidError(f"the excitation period gives {fs_hz / N:.4g} Hz line spacing; "
                                  f"{self.resolution_hz} Hz was requested. Use a longer multisine period.")
-            n_per = n_fit // N
-            drop = discard_for_settling(N, n_per, fs_hz, self.settle_s)
+            n_per, drop = self._periods(N, n_fit, fs_hz)
             return frf_periodic(u[: n_per * N], y[: n_per * N], fs_hz, N, lines=desc.get("lines"),
                                 discard_periods=drop)
         if est == "indirect" and periodic:
             if r is None or controller_frf is None:
                 raise SysidError("estimator 'indirect' needs the excitation r and controller_frf (the known controller)")
             N = int(desc["period_samples"])
-            n_per = n_fit // N
-            drop = discard_for_settling(N, n_per, fs_hz, self.settle_s)
+            n_per, drop = self._periods(N, n_fit, fs_hz)
             return frf_indirect_periodic(r[: n_per * N], y[: n_per * N], fs_hz, N, controller_frf,
                                          lines=desc.get("lines"), discard_periods=drop)
         nperseg = self.nperseg or (int(round(fs_hz / self.resolution_hz)) if self.resolution_hz else None)
