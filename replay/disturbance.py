@@ -25,6 +25,7 @@ import numpy as np
 from replay.errors import ReplayDataError
 from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state, tool_motion
 from replay.loop import simulate_linear
+from replay.plant import discrete_plant
 from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component, noise_floor_std
 from sysid.model import PlantModel
 
@@ -125,7 +126,7 @@ def extract_disturbance(
         if u.shape != (n, 2) or not np.all(np.isfinite(u)):
             raise ReplayDataError(f"actuator forces of shape ({n}, 2), finite, expected; found {u.shape}")
         for j, dof in enumerate((model.tau, model.phi)):
-            P = dof.to_discrete(fs_hz)
+            P = discrete_plant(dof, fs_hz)
             y_u[:, j] = simulate_linear(P.A, P.B, P.C, P.D, u[:, j : j + 1])[:, 0]
         y = y - y_u
     if sensor is None:

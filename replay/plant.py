@@ -5,8 +5,10 @@ Per DOF the tool position (``tau`` [m] or ``phi`` [rad]) is the superposition
     y(s) = P(s) u(s) + T(s) d(s)
 
 * ``P`` is the identified plant :class:`sysid.DofModel` (generalized force -> DOF, including the
-  robot's pole-zero pairs and the input-output delay), discretized with ZOH
-  (:meth:`sysid.DofModel.to_discrete`).
+  robot's pole-zero pairs and the input-output delay), sampled exactly with ZOH including the
+  fractional part of its delay (modified z-transform, :func:`controller.sampling.zoh_with_delay`,
+  the same sampling the controller's loop analysis uses; rounding a 0.09 ms delay to whole 0.2 ms
+  samples would drop about 4 degrees of phase at the 120 Hz closed-loop resonance).
 * ``d`` is the robot's motion at the tool in the same DOF (what the sensors read with the springs
   blocked) and ``T`` the platform's transmissibility of that motion to the tool. For the platform
   alone (mass ``m`` = :attr:`sysid.DofModel.mass`, spring ``k = m w_p^2``, damper
@@ -37,7 +39,8 @@ import scipy.linalg
 from replay.errors import ReplayInputError
 from sysid.model import DofModel, PlantModel, StateSpaceArrays
 
-__all__ = ["zoh", "transmissibility_ss", "transmissibility_discrete", "LoopPlant", "loop_plant", "block_diag_ss"]
+__all__ = ["zoh", "transmissibility_ss", "transmissibility_discrete", "LoopPlant", "loop_plant", "block_diag_ss",
+           "discrete_plant"]
 
 
 def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -72,6 +75,18 @@ def transmissibility_discrete(dof: DofModel, fs_hz: float) -> StateSpaceArrays:
     ss = transmissibility_ss(dof)
     Ad, Bd = zoh(ss.A, ss.B, 1.0 / fs_hz)
     return StateSpaceArrays(Ad, Bd, ss.C.copy(), ss.D.copy(), 1.0 / fs_hz)
+
+
+def discrete_plant(dof: DofModel, fs_hz: float) -> StateSpaceArrays:
+    """ZOH sampling of the DOF's plant at ``fs_hz`` with its delay, fractional part included.
+
+    ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k]`` (states: the plant's, then the past inputs).
+    """
+    from controller.sampling import zoh_with_delay
+
+    if not (math.isfinite(fs_hz) and fs_hz > 0):
+        raise ReplayInputError(f"fs_hz must be a positive sample rate in Hz; found {fs_hz!r}")
+    return zoh_with_delay(dof.to_state_space(), fs_hz, dof.delay_s)
 
 
 def block_diag_ss(a: StateSpaceArrays, b: StateSpaceArrays) -> StateSpaceArrays:
@@ -120,9 +135,9 @@ def loop_plant(model: PlantModel, fs_hz: float) -> LoopPlant:
     """Block-diagonal discrete plant of both DOF (each with its delay as whole samples)."""
     if not isinstance(model, PlantModel):
         raise ReplayInputError(f"model must be a sysid.PlantModel; found {type(model).__name__}")
-    dofs = (model.tau.to_discrete(fs_hz), model.phi.to_discrete(fs_hz))
+    dofs = (discrete_plant(model.tau, fs_hz), discrete_plant(model.phi, fs_hz))
     ss = block_diag_ss(*dofs)
     if np.any(ss.D != 0.0):
         raise ReplayInputError("the discrete plant has a direct feedthrough; expected a strictly proper plant")
-    return LoopPlant(ss.A, ss.B, ss.C, float(fs_hz), (model.tau.delay_samples(fs_hz), model.phi.delay_samples(fs_hz)),
-                     dofs)
+    delays = tuple(math.ceil(d.delay_s * fs_hz - 1e-12) for d in (model.tau, model.phi))
+    return LoopPlant(ss.A, ss.B, ss.C, float(fs_hz), delays, dofs)
