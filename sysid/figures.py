@@ -75,7 +75,7 @@ def coherence_figure(idf: DofIdentifier, *, title: str = ""):
     ax.set_xscale("log")
     ax.set_ylim(0, 1.05)
     ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("coherence")
+    ax.set_ylabel("coherence" if not frf.method.endswith("periodic") else "coherence (|Y|²/(|Y|²+σ²_Y))")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
     ax.set_title(title or "coherence")
