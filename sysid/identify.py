@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import math
 import warnings
+from dataclasses import replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -77,8 +78,9 @@ class DofIdentifier:
     max_pairs : int
         Largest number of pairs tried.
     estimator : {"auto", "periodic", "H1", "H2", "Hv", "two-stage", "indirect"}
-        FRF estimator. ``auto``: ``periodic`` when the excitation description says periodic,
-        else ``two-stage`` when an excitation ``r`` is given (closed loop), else ``H1``.
+        FRF estimator. ``auto``: ``indirect`` when the excitation ``r`` and the controller are
+        both given (closed loop, fitted in the closed-loop domain), else ``periodic`` when the
+        excitation description says periodic, else ``two-stage`` when ``r`` is given, else ``H1``.
     nperseg : int or None
         Welch segment length [samples] (default: ``fs / resolution_hz`` or ``n // 8``).
     resolution_hz : float or None
@@ -153,7 +155,10 @@ class DofIdentifier:
         desc = dict(excitation or {})
         periodic = bool(desc.get("periodic")) and "period_samples" in desc
         if est == "auto":
-            est = "periodic" if periodic else ("two-stage" if r is not None else "H1")
+            if r is not None and controller_frf is not None:
+                est = "indirect"
+            else:
+                est = "periodic" if periodic else ("two-stage" if r is not None else "H1")
         self.estimator_ = est
         if est == "periodic":
             if not periodic:
@@ -171,6 +176,9 @@ class DofIdentifier:
                 raise SysidError("estimator 'indirect' needs the excitation r and controller_frf (the known controller)")
             N = int(desc["period_samples"])
             n_per, drop = self._periods(N, n_fit, fs_hz)
+            T = frf_periodic(r[: n_per * N], y[: n_per * N], fs_hz, N, lines=desc.get("lines"),
+                             discard_periods=drop)
+            self._closed_T = T
             return frf_indirect_periodic(r[: n_per * N], y[: n_per * N], fs_hz, N, controller_frf,
                                          lines=desc.get("lines"), discard_periods=drop)
         nperseg = self.nperseg or (int(round(fs_hz / self.resolution_hz)) if self.resolution_hz else None)
@@ -190,7 +198,13 @@ class DofIdentifier:
         if est == "indirect":
             if controller_frf is None:
                 raise SysidError("estimator 'indirect' needs controller_frf (the known controller's response)")
-            return frf_indirect(r[sl], y[sl], fs_hz, controller_frf, nperseg=nperseg)
+            P = frf_indirect(r[sl], y[sl], fs_hz, controller_frf, nperseg=nperseg)
+            K = np.asarray(controller_frf(P.f_hz) if callable(controller_frf) else controller_frf, dtype=complex)
+            if K.shape == P.f_hz.shape:
+                # T = P / (1 - P K), var(T) = var(P) |dT/dP|^2 = var(P) / |1 - P K|^4
+                den = 1.0 - P.H * K
+                self._closed_T = replace(P, H=P.H / den, var=P.var / np.abs(den) ** 4)
+            return P
         raise SysidError(f"unknown estimator {est!r}; expected auto, periodic, H1, H2, Hv, two-stage or indirect")
 
     def _check_band(self, frf: Frf) -> Frf:
@@ -291,6 +305,7 @@ class DofIdentifier:
 
     def _fit(self, u, y, fs_hz, *, excitation, r, controller_frf) -> "DofIdentifier":  # noqa: C901 - one pipeline
         self.warnings_: list[str] = []
+        self._closed_T: Frf | None = None
         u = np.asarray(u, dtype=float)
         y = np.asarray(y, dtype=float)
         if u.ndim != 1 or y.ndim != 1 or u.size != y.size:
@@ -318,6 +333,17 @@ class DofIdentifier:
         frf = self._check_band(frf_all)
         self.frf_all_ = frf_all
         self.frf_ = frf
+        # indirect: the ML fit runs in the closed-loop domain T = P / (1 - P K) with T's own variance
+        target, feedback = frf, None
+        T = getattr(self, "_closed_T", None)
+        if T is not None and controller_frf is not None:
+            keep = np.isin(T.f_hz, frf.f_hz)
+            target = _subset(T, keep)
+            feedback = np.asarray(controller_frf(target.f_hz) if callable(controller_frf) else
+                                  np.asarray(controller_frf)[np.isin(frf_all.f_hz, frf.f_hz)], dtype=complex)
+
+        def fit_ml(init: DofModel) -> MlFit:
+            return ml_fit(target, init, fit_delay=self.fit_delay, feedback=feedback)
 
         fits: dict[int, MlFit] = {}
         notes: list[str] = []
@@ -329,11 +355,11 @@ class DofIdentifier:
                 if k != 0:
                     continue
                 init = _init_peak(frf)
-            fits[k] = ml_fit(frf, init, fit_delay=self.fit_delay)
+            fits[k] = fit_ml(init)
         if self.n_pairs is not None and self.n_pairs not in fits:
-            base = ml_fit(frf, _init_peak(frf), fit_delay=self.fit_delay)
+            base = fit_ml(_init_peak(frf))
             for _ in range(self.n_pairs):
-                grown = [ml_fit(frf, i, fit_delay=self.fit_delay) for i in _grown(base.model, frf)]
+                grown = [fit_ml(i) for i in _grown(base.model, frf)]
                 base = min(grown, key=lambda g: g.chi2)
             fits[self.n_pairs] = base
         # nested starts: grow a pair where the whitened residual is largest, or drop a cancelling pair,
@@ -344,14 +370,14 @@ class DofIdentifier:
                                                                or fits[k].reduced_chi2 > 1.5))
             if k - 1 in fits and suspicious:
                 for init in _grown(fits[k - 1].model, frf):
-                    fit = ml_fit(frf, init, fit_delay=self.fit_delay)
+                    fit = fit_ml(init)
                     if k not in fits or fit.chi2 < fits[k].chi2 * (1 - 1e-9):
                         fits[k] = fit
         for k in sorted(candidates, reverse=True):
             if (k in fits and k - 1 in candidates and fits[k].model.robot_pairs
                     and (k - 1 not in fits or fits[k - 1].reduced_chi2 > 1.5 or fits[k].cancelling_zeros())):
                 for init in _shrunk(fits[k].model):
-                    fit = ml_fit(frf, init, fit_delay=self.fit_delay)
+                    fit = fit_ml(init)
                     if k - 1 not in fits or fit.chi2 < fits[k - 1].chi2 * (1 - 1e-9):
                         fits[k - 1] = fit
         for k, fit in fits.items():

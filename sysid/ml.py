@@ -191,7 +191,8 @@ def _unpack(theta: np.ndarray, cov: np.ndarray, dt: float) -> DofModel:
     return DofModel(platform, pairs, delay_s=float(max(theta[-1], 0.0) * dt), delay_s_std=float(sd[-1] * dt))
 
 
-def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_samples: float = 20.0) -> MlFit:
+def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_samples: float = 20.0,
+           feedback: np.ndarray | None = None) -> MlFit:
     """Maximum-likelihood fit of the physical DOF model to ``frf`` starting from ``init``.
 
     Parameters
@@ -204,6 +205,11 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
         Estimate the delay (else keep ``init.delay_s``).
     max_delay_samples : float
         Upper bound of the delay [samples].
+    feedback : ndarray of complex, shape (n_f,), optional
+        Known controller ``K`` on the FRF's lines. Then ``frf`` is the closed-loop response
+        ``T = y / r`` and the model fitted to it is ``T(theta) = P(theta) / (1 - P(theta) K)``
+        (indirect identification in the closed-loop domain, where the measured variance is
+        well defined), with ``dT/dtheta = dP/dtheta / (1 - P K)^2``.
 
     Returns
     -------
@@ -219,6 +225,7 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
             f"lines with a finite variance; found {int(np.count_nonzero(finite))}"
         )
     f, H, inv_sd = f[finite], H[finite], 1.0 / np.sqrt(frf.var[finite] / 2.0)
+    Kf = None if feedback is None else np.asarray(feedback, dtype=complex)[finite]
     th0 = pack(init, dt)
     free = np.ones(th0.size, dtype=bool)
     if not fit_delay:
@@ -230,11 +237,16 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
         return th
 
     def resid(x: np.ndarray) -> np.ndarray:
-        e = (model_response(full(x), f, dt) - H) * inv_sd
+        P = model_response(full(x), f, dt)
+        M = P if Kf is None else P / (1.0 - P * Kf)
+        e = (M - H) * inv_sd
         return np.concatenate([e.real, e.imag])
 
     def jac(x: np.ndarray) -> np.ndarray:
-        J = model_response_jac(full(x), f, dt)[1][:, free] * inv_sd[:, None]
+        P, dP = model_response_jac(full(x), f, dt)
+        if Kf is not None:
+            dP = dP / ((1.0 - P * Kf) ** 2)[:, None]
+        J = dP[:, free] * inv_sd[:, None]
         return np.vstack([J.real, J.imag])
 
     # bounds: frequencies within a decade of the band, damping in [1e-5, 2], gain within e^+-40

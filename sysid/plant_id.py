@@ -176,8 +176,8 @@ def identify_log(log, *, name: str | None = None, **params: Any) -> PlantIdentif
     """Identify both DOF from a ``logging_io.Log`` (its ``stabilizer`` frame and ``config``).
 
     Uses ``config["fs_hz"]``, ``d_m``, ``actuator_arm_m``, ``force_constant_n_per_a`` and
-    ``excitation``; only the longest run of identification samples is used. For
-    ``estimator="indirect"`` the known controller comes from ``config["controller"]``.
+    ``excitation``; only the longest run of identification samples is used. In closed loop the
+    known controller from ``config["controller"]`` makes ``auto`` use the indirect estimator.
     """
     cfg = dict(log.config or {})
     try:
@@ -189,10 +189,11 @@ def identify_log(log, *, name: str | None = None, **params: Any) -> PlantIdentif
     rows = ident_rows(frame)
     part = frame.iloc[rows] if hasattr(frame, "iloc") else {k: np.asarray(v)[rows] for k, v in frame.items()}
     ctrl = None
-    if params.get("estimator") == "indirect":
-        if not cfg.get("controller"):
-            raise SysidError("estimator 'indirect' needs the controller that ran (esu.config 'controller'); none found")
-        from sysid.controller_frf import controller_frf
+    est = params.get("estimator", "auto")
+    if est == "indirect" and not cfg.get("controller"):
+        raise SysidError("estimator 'indirect' needs the controller that ran (esu.config 'controller'); none found")
+    if est in ("indirect", "auto") and cfg.get("controller"):
+        from sysid.controller_frf import controller_frf  # the known controller (used in closed loop only)
 
         ctrl = {dof: controller_frf(cfg["controller"], dof) for dof in DOFS}
     pid = PlantIdentifier(**params)

@@ -81,8 +81,8 @@ def test_open_loop_datasets_meet_the_targets(name):
 
 @pytest.mark.xfail(strict=True, reason=(
     "known gap: on ident_closed_loop (3 periods, 2 N peak excitation, the controller's current 3.5x the "
-    "excitation) the platform frequency is off by 1.2 % (target 0.2 %) and no robot pair is resolved; "
-    "the closed-loop FRF itself scatters 10-50 % around the modes"))
+    "excitation) the indirect fit (closed-loop domain, known controller) puts the tau platform frequency "
+    "1.4 % off (target 0.2 %; phi: 0.20 %, at the target); the closed-loop FRF scatters 10-50 % around the modes"))
 def test_closed_loop_dataset_meets_twice_the_targets():
     log = _load("ident_closed_loop")
     truth = PlantModel.from_dict(log.truth["plant_model"])
