@@ -1,7 +1,7 @@
 """Closed-loop identification: the direct estimate is biased, the excitation-based ones are not.
 
-Truth: PlantModel.nominal() in a loop with the controller package's tuned PI + PPF stabilizer
-(its own discrete matrices and computation delay), sensor noise white + coloured.
+Truth: PlantModel.nominal() in a loop with a fixed PI + PPF stabilizer run through the controller
+package's own discrete matrices and computation delay; sensor noise white + coloured.
 """
 
 from __future__ import annotations
@@ -22,7 +22,19 @@ TRUTH = PlantModel.nominal()
 
 @pytest.fixture(scope="module")
 def config():
-    return controller.tune(TRUTH).config
+    """A fixed, known PI + PPF stabilizer of the nominal unit: the paper's tuning (P to a closed-loop
+    resonance near 120 Hz, PPF at it with zeta_c 0.5, I corner 1.25 Hz), as controller.tune gave it on
+    2026-12-12; fixed here so the tests do not follow later tuning changes. The phi gains scale with
+    the inertia (2e-4 kg m^2 vs 0.2 kg)."""
+    P = controller.DofControllerParams
+    tau = P(kp=112703.79657409088, ki=885173.548372106, g=42825766882.8328, omega_c=753.9822369458446, zeta_c=0.5)
+    phi = P(kp=tau.kp * 1e-3, ki=tau.ki * 1e-3, g=tau.g * 1e-3, omega_c=tau.omega_c, zeta_c=0.5)
+    cfg = controller.ControllerConfig(tau=tau, phi=phi, fs_hz=FS)
+    for dof in ("tau", "phi"):  # the loop with the delayed feedback is stable (eigenvalues inside |z| = 1)
+        Pd, K = TRUTH.dof(dof).to_discrete(FS), controller_feedback(cfg, dof)
+        A = np.block([[Pd.A + Pd.B @ K.D @ Pd.C, Pd.B @ K.C], [K.B @ Pd.C, K.A]])
+        assert np.max(np.abs(np.linalg.eigvals(A))) < 1.0
+    return cfg
 
 
 def errors(model, truth):
@@ -111,3 +123,22 @@ def test_plant_identifier_on_a_closed_loop_stabilizer_frame(config):
     for dof in ("tau", "phi"):
         e = errors(pid.model_.dof(dof), TRUTH.dof(dof))
         assert all(e[k] < TWICE[k] for k in TWICE), (dof, e)
+
+
+def test_closed_loop_domain_fit_recovers_the_plant_from_exact_T(config):
+    """ml_fit with feedback=K on the exact closed-loop response T = P/(1 - P K) returns P's parameters."""
+    from sysid import Frf, ml_fit
+    from sysid.ml import model_response, pack
+
+    f = np.arange(4.0, 60.5, 0.5)
+    K = controller_frf(config, "tau")(f)
+    P = model_response(pack(TRUTH.tau, 1 / FS), f, 1 / FS)
+    T = P / (1 - P * K)
+    frf = Frf(f_hz=f, H=T, var=(1e-4 * np.abs(T)) ** 2, coherence=np.ones_like(f), n_avg=10, method="indirect",
+              fs_hz=FS, u_power=np.ones_like(f))
+    start = TRUTH.tau
+    start = type(start)(type(start.platform)(start.platform.f_hz * 1.01, 0.007, start.platform.gain * 1.1),
+                        start.robot_pairs, 0.0)
+    fit = ml_fit(frf, start, feedback=K)
+    e = errors(fit.model, TRUTH.tau)
+    assert all(v < 1e-6 for v in e.values()), e
