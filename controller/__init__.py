@@ -42,10 +42,16 @@ from controller.transform import (
     sensor_matrix_inverse,
     sensors_to_dof,
 )
-from controller.tuning import DofTuning, TuningOptions, TuningResult, tune, tune_dof
+from controller.rejection import LoopSearch, robot_attenuation, robot_band_hz, with_extra_delay
+from controller.tuning import STRATEGIES, DofTuning, TuningOptions, TuningResult, tune, tune_dof
 
 __all__ = [
     "SCHEMA_VERSION",
+    "STRATEGIES",
+    "LoopSearch",
+    "robot_attenuation",
+    "robot_band_hz",
+    "with_extra_delay",
     "AnalysisError",
     "ClosedLoopPoles",
     "ConfigError",

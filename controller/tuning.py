@@ -13,7 +13,14 @@ Per DOF, on the loop as implemented (discrete at ``fs_hz``, ZOH plant, computati
    (halving it) that keeps the loop stable with the stated margins; it removes the static
    offset ``1 - G(0)`` that the PPF adds.
 
-If a step cannot meet its constraint (damping target, margins: GM, PM, modulus margin) the
+That is ``TuningOptions(strategy="paper")``. The default ``strategy="rejection"`` keeps the steps
+but makes their free choices (target resonance, omega_c relative to it, zeta_c, g, the integral
+corner) by a search that minimises the weighted transmissibility robot motion -> tool error over
+the vibration band subject to the same margins, on the plant and on the plant with
+``robust_delay_s`` more delay (see :mod:`controller.rejection`); ``steps`` say what was chosen
+with the attenuation and margins.
+
+Paper strategy: if a step cannot meet its constraint (damping target, margins: GM, PM, modulus margin) the
 procedure is repeated with the target resonance lowered by ``target_step_hz`` down to
 ``min_target_resonance_hz`` (set it equal to the target for the paper's fixed 120 Hz); the
 steps record it. Refuses with :class:`TuningError` and the reason at every target when none works.
@@ -36,12 +43,25 @@ from controller.loop import LoopSpec, Margins, closed_loop_poles, loop_response,
 from controller.response import plant_response
 from sysid.model import DofModel, PlantModel
 
-__all__ = ["TuningOptions", "DofTuning", "TuningResult", "tune", "tune_dof", "resonance"]
+__all__ = ["STRATEGIES", "TuningOptions", "DofTuning", "TuningResult", "tune", "tune_dof", "resonance"]
+
+#: ``"rejection"``: the free choices minimise robot motion -> tool error (controller.rejection);
+#: ``"paper"``: the paper's fixed choices (120 Hz, omega_c at the resonance, zeta_c 0.5, least g, I <= 5 Hz)
+STRATEGIES = ("rejection", "paper")
 
 
 @dataclass(frozen=True)
 class TuningOptions:
-    """Targets and constraints of :func:`tune` (frequencies in Hz, angles in degrees)."""
+    """Targets and constraints of :func:`tune` (frequencies in Hz, angles in degrees, delays in s).
+
+    ``strategy`` picks the procedure (:data:`STRATEGIES`). The paper strategy uses
+    ``target_resonance_hz`` .. ``target_step_hz`` and ``ppf_ratio_grid``; the rejection strategy
+    searches ``resonance_grid_hz`` x ``ppf_frequency_ratios`` (omega_c / resonance) x ``zeta_c_grid`` x
+    ``rejection_ratio_grid`` PPF ratios in [0.02, 0.98] x ``integral_corner_grid_hz``, minimising
+    ``max_{f in band_hz} w |e/z_f|`` (``w = robot_weight`` in ``robot_band_hz``, default around the
+    plant's robot poles), with the margins required also with ``robust_delay_s`` more plant delay.
+    Both use ``min_gain_margin_db``, ``min_phase_margin_deg``, ``min_modulus_margin`` and ``margin_grid``.
+    """
 
     target_resonance_hz: float = 120.0
     zeta_c: float = 0.5
@@ -55,8 +75,37 @@ class TuningOptions:
     target_step_hz: float = 10.0
     ppf_ratio_grid: int = 48
     margin_grid: int = 4000
+    rejection_ratio_grid: int = 25
+    strategy: str = "rejection"
+    resonance_grid_hz: tuple[float, ...] = (100.0, 120.0, 140.0, 160.0, 180.0, 200.0)
+    ppf_frequency_ratios: tuple[float, ...] = (1.0, 1.2, 1.4, 1.7)
+    zeta_c_grid: tuple[float, ...] = (0.3, 0.5, 0.8)
+    integral_corner_grid_hz: tuple[float, ...] = (1.0, 2.0, 5.0, 10.0, 14.0, 20.0, 28.0)
+    band_hz: tuple[float, float] = (1.0, 50.0)
+    robot_band_hz: tuple[float, float] | None = None
+    robot_weight: float = 4.0
+    robust_delay_s: float = 1.0e-4
 
     def __post_init__(self) -> None:
+        if self.strategy not in STRATEGIES:
+            raise TuningError(f"tuning strategy must be one of {STRATEGIES}; found {self.strategy!r}")
+        for n in ("resonance_grid_hz", "ppf_frequency_ratios", "zeta_c_grid", "integral_corner_grid_hz"):
+            v = tuple(float(x) for x in getattr(self, n))
+            if not v or not all(math.isfinite(x) and x > 0 for x in v):
+                raise TuningError(f"tuning option {n} must be a non-empty list of finite positive numbers; found {v!r}")
+            object.__setattr__(self, n, v)
+        for n in ("band_hz", "robot_band_hz"):
+            v = getattr(self, n)
+            if v is None and n == "robot_band_hz":
+                continue
+            v = tuple(float(x) for x in v)
+            if len(v) != 2 or not (0 < v[0] < v[1] and math.isfinite(v[1])):
+                raise TuningError(f"tuning option {n} must be (f_lo_hz, f_hi_hz) with 0 < f_lo < f_hi; found {v!r}")
+            object.__setattr__(self, n, v)
+        if not (math.isfinite(self.robot_weight) and self.robot_weight >= 1.0):
+            raise TuningError(f"robot_weight must be a finite number >= 1; found {self.robot_weight!r}")
+        if not (math.isfinite(self.robust_delay_s) and self.robust_delay_s >= 0):
+            raise TuningError(f"robust_delay_s must be a finite delay >= 0 s; found {self.robust_delay_s!r}")
         for n in ("target_resonance_hz", "zeta_c", "target_damping", "integral_corner_hz", "min_integral_corner_hz"):
             v = getattr(self, n)
             if not (math.isfinite(v) and v > 0):
@@ -83,6 +132,11 @@ class DofTuning:
     static_offset_without_i: float
     margins: Margins
     steps: tuple[str, ...]
+    strategy: str = "paper"
+    robot_attenuation: float = math.nan
+    robot_band_hz: tuple[float, float] = (14.0, 16.0)
+    band_attenuation: float = math.nan
+    robust_margins: Margins | None = None
 
 
 @dataclass(frozen=True)
@@ -144,6 +198,8 @@ def tune_dof(
     the reason at every target tried.
     """
     o = options
+    if o.strategy == "rejection":
+        return _tune_dof_rejection(plant, dof, o, fs_hz=fs_hz, delay_samples=delay_samples, method=method)
     targets = [o.target_resonance_hz]
     while targets[-1] - o.target_step_hz >= o.min_target_resonance_hz - 1e-9:
         targets.append(targets[-1] - o.target_step_hz)
@@ -163,6 +219,152 @@ def tune_dof(
     raise TuningError(f"{dof}: " + " | ".join(f"at {tt:g} Hz: {r}" for tt, r in reasons))
 
 
+def _meets(mg: Margins, o: TuningOptions) -> bool:
+    """Stable with ``|GM| >= min_gain_margin_db``, ``|PM| >= min_phase_margin_deg``, MM >= ``min_modulus_margin``."""
+    return (
+        mg.stable
+        and abs(mg.gain_margin_db) >= o.min_gain_margin_db
+        and abs(mg.phase_margin_deg) >= o.min_phase_margin_deg
+        and mg.modulus_margin >= o.min_modulus_margin
+    )
+
+
+def _fmt_margins(mg: Margins) -> str:
+    return (f"GM {mg.gain_margin_db:.2f} dB at {mg.phase_crossover_hz:.1f} Hz, PM {mg.phase_margin_deg:.1f} deg at "
+            f"{mg.gain_crossover_hz:.1f} Hz, MM {mg.modulus_margin:.3f} at {mg.modulus_margin_hz:.1f} Hz")
+
+
+def _tune_dof_rejection(
+    plant: DofModel,
+    dof: str,
+    options: TuningOptions,
+    *,
+    fs_hz: float,
+    delay_samples: int,
+    method: str,
+) -> DofTuning:
+    """The paper's steps with the free choices picked for disturbance rejection (controller.rejection)."""
+    from controller.rejection import LoopSearch, robot_attenuation, robot_band_hz, search_design, with_extra_delay
+
+    o = options
+    steps: list[str] = []
+    rb = o.robot_band_hz or robot_band_hz(plant)
+    plants = [plant] + ([with_extra_delay(plant, o.robust_delay_s)] if o.robust_delay_s > 0 and isinstance(plant, DofModel) else [])
+    # 1. P gain per candidate target resonance (the paper's step 1 at each target)
+    p_gains: dict[float, tuple[float, float]] = {}
+    refused = []
+    for f_t in o.resonance_grid_hz:
+        try:
+            _, k, _, _, kp, f_res, _, _ = _p_gain(plant, dof, f_t, fs_hz=fs_hz, delay_samples=delay_samples, method=method)
+        except TuningError as exc:
+            refused.append(f"{f_t:g} Hz: {str(exc).removeprefix(f'{dof}: ')}")
+            continue
+        p_gains[f_t] = (kp, f_res)
+    if not p_gains:
+        raise TuningError(f"{dof}: no target resonance gives a P gain: " + "; ".join(refused))
+    ls = LoopSearch(plants, fs_hz, delay_samples, method, o.band_hz, rb, o.robot_weight, o.min_modulus_margin,
+                    o.min_gain_margin_db, o.min_phase_margin_deg)
+    specs = [LoopSpec(p, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz) for p in plants]
+
+    def verify(p: DofControllerParams) -> bool:
+        return all(_meets(margins(sp.with_params(p), n_grid=o.margin_grid), o) for sp in specs)
+
+    rhos = np.linspace(0.02, 0.98, o.rejection_ratio_grid)
+    best, n_eval = search_design(ls, k, p_gains, o.ppf_frequency_ratios, o.zeta_c_grid, rhos,
+                                 np.asarray(o.integral_corner_grid_hz), verify)
+    robust = f" and on the plant with {o.robust_delay_s * 1e6:.0f} us more delay" if len(plants) > 1 else ""
+    if best is None:
+        raise TuningError(
+            f"{dof}: none of {n_eval} designs (target resonances {', '.join(f'{f:g}' for f in p_gains)} Hz, "
+            f"omega_c/resonance {o.ppf_frequency_ratios}, zeta_c {o.zeta_c_grid}, PPF ratio 0.02..0.98, "
+            f"integral corners {o.integral_corner_grid_hz} Hz) is stable with GM >= {o.min_gain_margin_db} dB, "
+            f"PM >= {o.min_phase_margin_deg} deg, MM >= {o.min_modulus_margin}{robust}. Relax the margins, "
+            "reduce robust_delay_s or the computation delay, or use strategy='paper'."
+        )
+    p = best.params
+    kp, f_res = p_gains[best.target_hz]
+    spec = specs[0].with_params(p)
+    mg = margins(spec, n_grid=o.margin_grid)
+    mg_r = margins(specs[1].with_params(p), n_grid=o.margin_grid) if len(specs) > 1 else None
+    att = robot_attenuation(spec, *rb)
+    f_b = np.linspace(o.band_hz[0], o.band_hz[1], 200)
+    te = np.abs(loop_response(spec, f_b).robot_to_error)
+    att_band = float(1.0 / te.max())
+    f_worst = float(f_b[int(np.argmax(te))])
+    steps.append(
+        f"{dof}: strategy 'rejection': searched {n_eval} designs (target resonance {', '.join(f'{f:g}' for f in p_gains)} Hz "
+        f"-> kp by the paper's step 1; omega_c / resonance {', '.join(f'{x:g}' for x in o.ppf_frequency_ratios)}; "
+        f"zeta_c {', '.join(f'{x:g}' for x in o.zeta_c_grid)}; PPF ratio g/((k+kp) w_c^2) 0.02..0.98; integral corner "
+        f"{', '.join(f'{x:g}' for x in o.integral_corner_grid_hz)} Hz), refined by pattern search; objective: "
+        f"max over {o.band_hz[0]:g}-{o.band_hz[1]:g} Hz of w |e/z_f| with w = {o.robot_weight:g} in the robot band "
+        f"{rb[0]:.1f}-{rb[1]:.1f} Hz, 1 elsewhere; constraints: stable, GM >= {o.min_gain_margin_db} dB, "
+        f"PM >= {o.min_phase_margin_deg} deg, MM >= {o.min_modulus_margin} on the plant{robust}"
+        + (f" (targets refused: {'; '.join(refused)})" if refused else "")
+    )
+    steps.append(
+        f"{dof}: chose target resonance {best.target_hz:g} Hz: kp = {kp:.6g} (P-only closed-loop resonance "
+        f"{f_res:.2f} Hz)"
+    )
+    steps.append(
+        f"{dof}: PPF omega_c = {best.nu:.3f} x 2 pi {f_res:.2f} Hz = 2 pi {p.f_c_hz:.2f} Hz, zeta_c = {p.zeta_c:.3f}, "
+        f"ratio g/((k+kp) w_c^2) = {best.rho:.4f} (g = {p.g:.6g})"
+    )
+    steps.append(f"{dof}: I part ki = kp 2 pi {best.f_i_hz:.3g} Hz = {p.ki:.6g}")
+    steps.append(
+        f"{dof}: robot motion -> tool error attenuated {att:.1f}x (worst case) in the robot band {rb[0]:.1f}-{rb[1]:.1f} Hz, "
+        f"at least {att_band:.1f}x over {o.band_hz[0]:g}-{o.band_hz[1]:g} Hz (worst at {f_worst:.1f} Hz); "
+        f"margins: {_fmt_margins(mg)}"
+        + (f"; with {o.robust_delay_s * 1e6:.0f} us more delay: {_fmt_margins(mg_r)}" if mg_r is not None else "")
+    )
+    band = (best.target_hz / 2.0, min(2.5 * best.target_hz, 0.45 * fs_hz))
+    f_fin, z_fin = resonance(spec, *band)
+    G0 = loop_response(spec.with_params(p.replace(ki=0.0)), np.array([1e-3])).G[0]
+    return DofTuning(
+        dof=dof, params=p, resonance_hz=f_fin, resonance_damping=z_fin, ppf_ratio=float(best.rho),
+        integral_corner_hz=float(best.f_i_hz), static_offset_without_i=float(1.0 - G0.real), margins=mg,
+        steps=tuple(steps), strategy="rejection", robot_attenuation=att, robot_band_hz=tuple(rb),
+        band_attenuation=att_band, robust_margins=mg_r,
+    )
+
+
+def _p_gain(plant: DofModel, dof: str, target_hz: float, *, fs_hz: float, delay_samples: int, method: str):
+    """Step 1: the P gain that puts the P-only closed-loop resonance at ``target_hz``.
+
+    Returns ``(spec, k, m, kp0, kp, f_res, zeta_res, band)`` with ``k = 1/P(0)``, ``m`` the plant's
+    high-frequency mass, ``kp0 = m w_t^2 - k`` the first guess and ``band`` the resonance search band [Hz].
+    """
+    spec = LoopSpec(plant, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz)
+    k = 1.0 / float(plant_response(plant, np.array([0.0]))[0].real)
+    m = plant.mass
+    wt = 2 * math.pi * target_hz
+    if target_hz >= 0.25 * fs_hz:
+        raise TuningError(f"{dof}: target resonance {target_hz} Hz must be below fs/4 = {fs_hz / 4} Hz; lower it")
+    kp0 = m * wt**2 - k  # (k + kp) / m = w_t^2
+    if kp0 <= 0:
+        raise TuningError(
+            f"{dof}: the plant's own resonance (k = {k:.4g}, m = {m:.4g}) is already above "
+            f"{target_hz} Hz; a P gain cannot place the closed-loop resonance there. Raise the target."
+        )
+    # the resonance is looked for within [f_t / 2, 2.5 f_t]: away from the robot pairs (cancelled by
+    # collocated control, damped only by the robot itself) and from the PPF filter's own pole pair
+    band = (target_hz / 2.0, min(2.5 * target_hz, 0.45 * fs_hz))
+
+    def f_err(kp: float) -> float:
+        return _p_resonance_hz(spec, kp, band) - target_hz
+
+    lo, hi = 0.3 * kp0, 3.0 * kp0
+    try:
+        kp = scipy.optimize.brentq(f_err, lo, hi, xtol=1e-9 * kp0)
+    except ValueError as exc:
+        raise TuningError(
+            f"{dof}: no P gain in [{lo:.4g}, {hi:.4g}] places the closed-loop resonance at "
+            f"{target_hz} Hz (plant mass {m:.4g}, stiffness {k:.4g})"
+        ) from exc
+    f_res = _p_resonance_hz(spec, kp, band)
+    _, z_p = resonance(spec.with_params(DofControllerParams(kp=kp)), *band)
+    return spec, k, m, kp0, kp, f_res, z_p, band
+
+
 def _tune_dof_at(
     plant: DofModel,
     dof: str,
@@ -175,38 +377,8 @@ def _tune_dof_at(
     """The procedure at one target resonance (``options.target_resonance_hz``)."""
     o = options
     steps: list[str] = []
-    spec = LoopSpec(plant, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz)
-    k = 1.0 / float(plant_response(plant, np.array([0.0]))[0].real)
-    m = plant.mass
-    wt = 2 * math.pi * o.target_resonance_hz
-    if o.target_resonance_hz >= 0.25 * fs_hz:
-        raise TuningError(
-            f"{dof}: target resonance {o.target_resonance_hz} Hz must be below fs/4 = {fs_hz / 4} Hz; lower it"
-        )
-    # 1. P gain to the target resonance
-    kp0 = m * wt**2 - k
-    if kp0 <= 0:
-        raise TuningError(
-            f"{dof}: the plant's own resonance (k = {k:.4g}, m = {m:.4g}) is already above "
-            f"{o.target_resonance_hz} Hz; a P gain cannot place the closed-loop resonance there. Raise the target."
-        )
-    # the resonance is looked for within [f_t / 2, 2.5 f_t]: away from the robot pairs (cancelled by
-    # collocated control, damped only by the robot itself) and from the PPF filter's own pole pair
-    band = (o.target_resonance_hz / 2.0, min(2.5 * o.target_resonance_hz, 0.45 * fs_hz))
-
-    def f_err(kp: float) -> float:
-        return _p_resonance_hz(spec, kp, band) - o.target_resonance_hz
-
-    lo, hi = 0.3 * kp0, 3.0 * kp0
-    try:
-        kp = scipy.optimize.brentq(f_err, lo, hi, xtol=1e-9 * kp0)
-    except ValueError as exc:
-        raise TuningError(
-            f"{dof}: no P gain in [{lo:.4g}, {hi:.4g}] places the closed-loop resonance at "
-            f"{o.target_resonance_hz} Hz (plant mass {m:.4g}, stiffness {k:.4g})"
-        ) from exc
-    f_res = _p_resonance_hz(spec, kp, band)
-    f_p, z_p = resonance(spec.with_params(DofControllerParams(kp=kp)), *band)
+    spec, k, m, kp0, kp, f_res, z_p, band = _p_gain(plant, dof, o.target_resonance_hz, fs_hz=fs_hz,
+                                                     delay_samples=delay_samples, method=method)
     steps.append(
         f"{dof}: kp = {kp:.6g} places the P-only closed-loop resonance at {f_res:.2f} Hz "
         f"(damping {z_p:.4f}; first guess m w^2 - k = {kp0:.6g})"
@@ -264,13 +436,7 @@ def _tune_dof_at(
     def check(rho_: float, fi_: float) -> tuple[bool, DofControllerParams, Margins]:
         p_ = with_ratio(rho_, ki=kp * 2 * math.pi * fi_)
         mg_ = margins(spec.with_params(p_), n_grid=o.margin_grid)
-        ok_ = (
-            mg_.stable
-            and abs(mg_.gain_margin_db) >= o.min_gain_margin_db
-            and abs(mg_.phase_margin_deg) >= o.min_phase_margin_deg
-            and mg_.modulus_margin >= o.min_modulus_margin
-        )
-        return ok_, p_, mg_
+        return _meets(mg_, o), p_, mg_
 
     # raise the PPF ratio in coarse steps until the margins hold, then bisect back to the least ratio
     coarse = [rho] + [float(r) for r in grid[::2] if r > rho + 1e-9]
@@ -329,6 +495,12 @@ def _tune_dof_at(
         f"{mg.gain_crossover_hz:.1f} Hz, MM {mg.modulus_margin:.3f} at {mg.modulus_margin_hz:.1f} Hz"
     )
     f_fin, z_fin = resonance(spec.with_params(p), *band)
+    from controller.rejection import robot_attenuation, robot_band_hz
+
+    rb = o.robot_band_hz or robot_band_hz(plant)
+    att = robot_attenuation(spec.with_params(p), *rb)
+    steps.append(f"{dof}: robot motion -> tool error attenuated {att:.1f}x (worst case) in the robot band "
+                 f"{rb[0]:.1f}-{rb[1]:.1f} Hz")
     return DofTuning(
         dof=dof,
         params=p,
@@ -339,6 +511,9 @@ def _tune_dof_at(
         static_offset_without_i=offset,
         margins=mg,
         steps=tuple(steps),
+        strategy="paper",
+        robot_attenuation=att,
+        robot_band_hz=tuple(rb),
     )
 
 
@@ -349,13 +524,14 @@ def tune(
     base: ControllerConfig | None = None,
     **config_fields: Any,
 ) -> TuningResult:
-    """Tune both DOF of ``plant`` per the paper; see the module docstring.
+    """Tune both DOF of ``plant`` (the paper's steps; free choices per ``options.strategy``); see the module docstring.
 
     Parameters
     ----------
     plant : sysid.PlantModel
     options : TuningOptions, optional
-        Targets and constraints (defaults: 120 Hz, zeta_c 0.5, damping 0.05, I corner <= 5 Hz).
+        Strategy, targets and constraints (default: the rejection search; ``strategy="paper"``:
+        120 Hz, zeta_c 0.5, damping 0.05, I corner <= 5 Hz).
     base : ControllerConfig, optional
         Geometry, limits, rate and delay to keep (its gains are replaced).
     **config_fields

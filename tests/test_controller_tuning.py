@@ -23,10 +23,10 @@ from sysid.model import DofModel, PlantModel, PlatformMode
 
 @pytest.fixture(scope="module")
 def nominal_result():
-    return tune(PlantModel.nominal())
+    return tune(PlantModel.nominal(), TuningOptions(strategy="paper"))
 
 
-def test_nominal_design_follows_the_paper(nominal_result):
+def test_paper_strategy_follows_the_paper(nominal_result):
     r = nominal_result
     plant = PlantModel.nominal()
     o = r.options
@@ -71,18 +71,18 @@ def test_p_gain_matches_closed_form_without_delay():
     m, f_p = 0.2, 22.0
     k = m * (2 * math.pi * f_p) ** 2
     plant = DofModel(PlatformMode(f_hz=f_p, zeta=0.005, gain=1 / k))
-    t = tune_dof(plant, "tau", TuningOptions(), fs_hz=50_000.0, delay_samples=0)
+    t = tune_dof(plant, "tau", TuningOptions(strategy="paper"), fs_hz=50_000.0, delay_samples=0)
     assert t.params.kp == pytest.approx(m * (2 * math.pi * 120.0) ** 2 - k, rel=2e-3)
 
 
 def test_refuses_unreachable_damping_with_reason():
     with pytest.raises(TuningError, match="reaches resonance damping 0.4"):
-        tune(PlantModel.nominal(), TuningOptions(target_damping=0.4, min_target_resonance_hz=110.0))
+        tune(PlantModel.nominal(), TuningOptions(strategy="paper", target_damping=0.4, min_target_resonance_hz=110.0))
 
 
 def test_refuses_when_delay_leaves_no_stable_design():
     with pytest.raises(TuningError, match="tau: at 120 Hz: no PPF gain in the window .* gives a stable loop.* at 100 Hz: "):
-        tune(PlantModel.nominal(), TuningOptions(min_target_resonance_hz=100.0), delay_samples=6)
+        tune(PlantModel.nominal(), TuningOptions(strategy="paper", min_target_resonance_hz=100.0), delay_samples=6)
 
 
 def test_lowers_the_target_when_a_sub_sample_delay_costs_the_margins():
@@ -92,7 +92,7 @@ def test_lowers_the_target_when_a_sub_sample_delay_costs_the_margins():
 
     base = PlantModel.nominal()
     slow = dataclasses.replace(base, tau=dataclasses.replace(base.tau, delay_s=1e-4))
-    o = TuningOptions()
+    o = TuningOptions(strategy="paper")
     t = tune_dof(slow.tau, "tau", o)
     assert "target resonance lowered from 120 Hz" in t.steps[0]
     f_p = t.params.omega_c / (2 * math.pi)
@@ -100,4 +100,4 @@ def test_lowers_the_target_when_a_sub_sample_delay_costs_the_margins():
     m = margins(LoopSpec(slow.tau, t.params, fs_hz=5000.0, delay_samples=1))
     assert m.stable and m.phase_margin_deg >= o.min_phase_margin_deg and m.gain_margin_db >= o.min_gain_margin_db
     with pytest.raises(TuningError, match="at 120 Hz"):
-        tune_dof(slow.tau, "tau", TuningOptions(min_target_resonance_hz=120.0))
+        tune_dof(slow.tau, "tau", TuningOptions(strategy="paper", min_target_resonance_hz=120.0))
