@@ -26,7 +26,7 @@ from replay.errors import ReplayDataError
 from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state, tool_motion
 from replay.loop import simulate_linear
 from replay.plant import discrete_plant
-from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component, noise_floor_std
+from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component_psd, noise_floor_std
 from sysid.model import PlantModel
 
 __all__ = ["Disturbance", "extract_disturbance", "disturbance_from_log", "run_geometry", "quiet_segment"]
@@ -223,11 +223,23 @@ def quiet_segment(robot: Any, *, max_speed_m_s: float = 1e-3, min_s: float = 0.2
     return best
 
 
-def _with_slow_noise(sensor: SensorModel, x: np.ndarray, t: np.ndarray, seg: tuple[float, float], fs_hz: float) -> SensorModel:
+def robot_mode_bands(model: PlantModel, rel: float = 0.25) -> tuple[tuple[float, float], ...]:
+    """Frequency bands [Hz] around the robot's pole and zero frequencies of both DOF (``±rel``)."""
+    bands = []
+    for dof in (model.tau, model.phi):
+        for r in dof.robot_pairs:
+            for f in (r.pole_f_hz, r.zero_f_hz):
+                bands.append(((1 - rel) * f, (1 + rel) * f))
+    return tuple(bands)
+
+
+def _with_slow_noise(sensor: SensorModel, x: np.ndarray, t: np.ndarray, seg: tuple[float, float], fs_hz: float,
+                     model: PlantModel) -> SensorModel:
     sel = (t >= seg[0]) & (t <= seg[1])
-    if sel.sum() < 200:
+    if sel.sum() < 400:
         return sensor
-    std_c, f_c = fit_slow_component(x[sel], fs_hz)
+    # spectral fit with the white level known and the robot's (still ringing) modes left out
+    std_c, f_c = fit_slow_component_psd(x[sel], fs_hz, sensor.noise_std_m, robot_mode_bands(model))
     if std_c <= 0:
         return replace(sensor, source=f"{sensor.source}; no slow part in quiet segment {seg[0]:.2f}-{seg[1]:.2f} s")
     return replace(sensor, coloured_std_m=std_c, coloured_corner_hz=f_c,
@@ -291,5 +303,5 @@ def disturbance_from_log(
         seg = quiet_segment(log.robot)
         if seg is not None:
             t = np.asarray(df["t"], dtype=float)
-            dist = replace(dist, sensor=_with_slow_noise(dist.sensor, x, t, seg, geo["fs_hz"]))
+            dist = replace(dist, sensor=_with_slow_noise(dist.sensor, x, t, seg, geo["fs_hz"], model))
     return dist

@@ -264,3 +264,50 @@ def fit_slow_component(x: np.ndarray, fs_hz: float, max_lag_s: float = 0.1) -> t
         return 0.0, 0.0
     var_c = min(math.exp(intercept), float(np.mean(x**2)))
     return math.sqrt(var_c), -math.log(b) * fs_hz / (2 * math.pi)
+
+
+def fit_slow_component_psd(
+    x: np.ndarray,
+    fs_hz: float,
+    white_std_m: float,
+    exclude_hz: tuple[tuple[float, float], ...] = (),
+    f_max_hz: float = 150.0,
+) -> tuple[float, float]:
+    """Slow first-order noise part from a quiet record by a fit of its spectrum: ``(std [m], corner [Hz])``.
+
+    The Welch PSD ``P(f)`` (mean over the sensors) is fitted in log scale by
+    ``S_w + s_c^2 g(f; f_c)`` with the white level ``S_w = 2 sigma_w^2 / fs`` known (from the
+    innovations) and ``g = 2 (1 - b^2) / fs / |1 - b e^{-j w T}|^2``, ``b = exp(-2 pi f_c / fs)``,
+    the one-sided PSD of a unit-variance first-order process; grid search over ``(f_c, s_c)``.
+    Bins in ``exclude_hz`` (e.g. the robot's modes, which ring even while it stands still) and
+    above ``f_max_hz`` are left out. Returns ``(0, 0)`` when no slow part above the white level fits.
+    """
+    import scipy.signal as sig
+
+    x = np.asarray(x, dtype=float)
+    x = x[:, None] if x.ndim == 1 else x
+    n = x.shape[0]
+    if n < 400:
+        raise ReplayDataError(f"a quiet record of at least 400 samples expected; found {n}")
+    f, p = sig.welch(x - x.mean(axis=0), fs=fs_hz, nperseg=n // 2, axis=0)
+    p = p.mean(axis=1)
+    sel = (f > 0) & (f <= f_max_hz)
+    for lo, hi in exclude_hz:
+        sel &= ~((f >= lo) & (f <= hi))
+    if sel.sum() < 6:
+        return 0.0, 0.0
+    f, p = f[sel], p[sel]
+    s_w = 2.0 * white_std_m**2 / fs_hz
+    z = np.exp(-2j * math.pi * f / fs_hz)
+    corners = np.logspace(math.log10(0.3), math.log10(50.0), 80)
+    total = float(np.mean(x**2))
+    stds = np.sqrt(total) * np.logspace(-2.5, 0.0, 80)
+    best = (float(np.sum(np.log(s_w / p) ** 2)), 0.0, 0.0)  # no slow part
+    for fc in corners:
+        b = math.exp(-2 * math.pi * fc / fs_hz)
+        g = 2.0 * (1 - b * b) / fs_hz / np.abs(1 - b * z) ** 2
+        cost = np.sum(np.log((s_w + np.outer(stds**2, g)) / p) ** 2, axis=1)
+        i = int(np.argmin(cost))
+        if cost[i] < best[0]:
+            best = (float(cost[i]), float(stds[i]), float(fc))
+    return best[1], best[2]

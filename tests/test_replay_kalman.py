@@ -162,3 +162,17 @@ def test_sensor_model_json_round_trip():
         SensorModel.from_dict({"schema_version": "1.0", "sigma": 1.0})
     with pytest.raises(ReplayInputError, match="schema_version"):
         SensorModel.from_dict({"schema_version": "2.0"})
+
+
+def test_slow_noise_spectral_fit_ignores_excluded_robot_mode():
+    from replay.sensor import fit_slow_component_psd
+
+    rng = np.random.default_rng(11)
+    s = SensorModel(noise_std_m=2.0e-6, coloured_std_m=1.5e-6, coloured_corner_hz=5.0)
+    n = 20_000  # 4 s quiet record
+    t = np.arange(n) / FS
+    ring = 1.0e-6 * np.sin(2 * math.pi * 14.0 * t)  # the robot's mode ringing while it stands still
+    x = s.noise(n, rng, FS) + ring[:, None]
+    std_c, f_c = fit_slow_component_psd(x, FS, 2.0e-6, ((10.5, 17.5),))
+    assert abs(std_c / 1.5e-6 - 1) < 0.15 and abs(f_c / 5.0 - 1) < 0.3
+    assert fit_slow_component_psd(SensorModel(noise_std_m=2e-6).noise(n, rng), FS, 2e-6) == (0.0, 0.0)

@@ -132,15 +132,13 @@ def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
     assert abs(v.estimated.max_abs - v.truth.max_abs) <= tolerance_um(v.truth.max_abs)
 
 
-@pytest.mark.parametrize("pair", [
-    pytest.param("horizontal_003mps", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: +32 % sensed RMS, from the 50-200 Hz band; the shipped controller leaves modulus margin "
-        "0.087 (|S| 11.5 at 142 Hz) on this plant, whose truth fit is validated only to 100 Hz"))),
-    "horizontal_1mps",
-    "push",
-])
+@pytest.mark.parametrize("pair", ["horizontal_003mps", "horizontal_1mps", "push"])
 def test_sensed_rms_of_shipped_pairs_matches_measured(pair):
-    """The sensed RMS of e_tau (noise floor included) agrees with the measured run's to 15 %."""
+    """The sensed RMS of e_tau (noise floor included) agrees with the measured run's to 15 %.
+
+    0.03 m/s is the tight case (+14 % with seed 0): its quiet interval is short (0.05-0.43 s) and
+    the slow sensor-noise corner comes out at 7.6 Hz instead of the simulator's 5 Hz.
+    """
     datasets = pytest.importorskip("datasets")
     from controller.config import ControllerConfig
     from replay.disturbance import disturbance_from_log
