@@ -185,8 +185,9 @@ def _predict(F, zf, nt, zp):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _filter_kernel(F, H, K, y, z0, z_f, z_p, store_pred):  # pragma: no cover - compiled
-    """Fixed-gain filter; fills ``z_f`` (and ``z_p`` when ``store_pred``); returns ``sum(nu^2)``."""
+def _filter_kernel(F, H, K, y, z0, z_f, z_p, store_filtered, store_pred):  # pragma: no cover - compiled
+    """Fixed-gain filter; fills ``z_f`` / ``z_p`` when asked (else they may be 1-row dummies);
+    returns the innovation energy ``sum(nu^2)``."""
     n = z0.shape[0]
     nt = n - 3
     zp = z0.copy()
@@ -201,26 +202,8 @@ def _filter_kernel(F, H, K, y, z0, z_f, z_p, store_pred):  # pragma: no cover - 
             if store_pred:
                 z_p[k, j] = zp[j]
             zf[j] = zp[j] + K[j, 0] * innov
-            z_f[k, j] = zf[j]
-        _predict(F, zf, nt, zp)
-    return ss
-
-
-@numba.njit(cache=True)
-def _innovation_energy(F, H, K, y, z0):  # pragma: no cover - compiled
-    """``sum(nu^2)`` of the fixed-gain filter without storing any state history."""
-    n = z0.shape[0]
-    nt = n - 3
-    zp = z0.copy()
-    zf = np.zeros(n)
-    ss = 0.0
-    for k in range(y.shape[0]):
-        innov = y[k]
-        for j in range(n):
-            innov -= H[0, j] * zp[j]
-        ss += innov * innov
-        for j in range(n):
-            zf[j] = zp[j] + K[j, 0] * innov
+            if store_filtered:
+                z_f[k, j] = zf[j]
         _predict(F, zf, nt, zp)
     return ss
 
@@ -271,7 +254,7 @@ def fixed_gain_filter(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> tuple[
     n = km.F.shape[0]
     z_f = np.empty((y.size, n))
     z_p = np.empty((y.size, n))
-    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p, True)
+    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p, True, True)
     return z_f, z_p
 
 
@@ -283,7 +266,7 @@ def fixed_gain_smoother(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> np.n
     """
     y = _checked(y)
     z = np.empty((y.size, km.F.shape[0]))
-    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z, z[:1], False)
+    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z, z[:1], True, False)
     _smoother_in_place(km.F, ss.G, z)
     return z
 
@@ -291,7 +274,8 @@ def fixed_gain_smoother(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> np.n
 def log_likelihood(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> float:
     """Gaussian log-likelihood of ``y`` from the innovations ``nu = y - H z_pred`` (steady ``S``)."""
     y = _checked(y)
-    e = _innovation_energy(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])))
+    dummy = np.zeros((1, km.F.shape[0]))
+    e = _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), dummy, dummy, False, False)
     return float(-0.5 * (e / ss.S + y.size * math.log(2 * math.pi * ss.S)))
 
 

@@ -39,18 +39,8 @@ import scipy.linalg
 from replay.errors import ReplayInputError
 from sysid.model import DofModel, PlantModel, StateSpaceArrays
 
-__all__ = ["zoh", "transmissibility_ss", "transmissibility_discrete", "LoopPlant", "loop_plant", "block_diag_ss",
+__all__ = ["transmissibility_ss", "transmissibility_discrete", "LoopPlant", "loop_plant", "block_diag_ss",
            "discrete_plant"]
-
-
-def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretization: ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``."""
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A * dt
-    M[:n, n:] = B * dt
-    E = scipy.linalg.expm(M)
-    return E[:n, :n], E[:n, n:]
 
 
 def transmissibility_ss(dof: DofModel) -> StateSpaceArrays:
@@ -72,9 +62,9 @@ def transmissibility_discrete(dof: DofModel, fs_hz: float) -> StateSpaceArrays:
     """ZOH discretization of :func:`transmissibility_ss` at ``fs_hz``."""
     if not (math.isfinite(fs_hz) and fs_hz > 0):
         raise ReplayInputError(f"fs_hz must be a positive sample rate in Hz; found {fs_hz!r}")
-    ss = transmissibility_ss(dof)
-    Ad, Bd = zoh(ss.A, ss.B, 1.0 / fs_hz)
-    return StateSpaceArrays(Ad, Bd, ss.C.copy(), ss.D.copy(), 1.0 / fs_hz)
+    from controller.sampling import zoh_with_delay
+
+    return zoh_with_delay(transmissibility_ss(dof), fs_hz, 0.0)
 
 
 def discrete_plant(dof: DofModel, fs_hz: float) -> StateSpaceArrays:

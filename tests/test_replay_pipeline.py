@@ -108,7 +108,12 @@ def test_cli_errors_are_one_clear_line(tmp_path, capsys, sim_logs):
 
 @pytest.mark.parametrize("pair", ["horizontal_003mps", "horizontal_1mps", "push"])
 def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
-    """Truth plant of the run + the controller that ran: |pred - truth| <= max(20 %, 3 µm) for max |e_tau|."""
+    """Truth plant of the run + the controller that ran: |pred - truth| <= max(20 %, 3 µm) for max |e_tau|;
+    the sensed RMS of e_tau (noise floor included) within 15 % of the measured run's.
+
+    0.03 m/s is the tight case (+14 % sensed RMS with seed 0): its quiet interval is short
+    (0.05-0.43 s) and the slow sensor-noise corner comes out at 7.6 Hz instead of the simulator's 5 Hz.
+    """
     datasets = pytest.importorskip("datasets")
     from controller.config import ControllerConfig
     from replay.disturbance import disturbance_from_log
@@ -130,29 +135,6 @@ def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
     # what a rig without truth can compare with: the smoother's estimate of the run's true error
     # (it cannot see the tool following slow sensor noise, so its RMS runs up to ~25 % low)
     assert abs(v.estimated.max_abs - v.truth.max_abs) <= tolerance_um(v.truth.max_abs)
-
-
-@pytest.mark.parametrize("pair", ["horizontal_003mps", "horizontal_1mps", "push"])
-def test_sensed_rms_of_shipped_pairs_matches_measured(pair):
-    """The sensed RMS of e_tau (noise floor included) agrees with the measured run's to 15 %.
-
-    0.03 m/s is the tight case (+14 % with seed 0): its quiet interval is short (0.05-0.43 s) and
-    the slow sensor-noise corner comes out at 7.6 Hz instead of the simulator's 5 Hz.
-    """
-    datasets = pytest.importorskip("datasets")
-    from controller.config import ControllerConfig
-    from replay.disturbance import disturbance_from_log
-    from replay.predict import predict
-    from replay.validation import validate_prediction
-    from sysid.model import PlantModel
-
-    try:
-        ref, stab = datasets.load(f"{pair}_reference"), datasets.load(f"{pair}_stabilized")
-    except Exception as exc:  # noqa: BLE001
-        pytest.skip(f"shipped dataset {pair} not available: {exc}")
-    model = PlantModel.from_dict(stab.truth["plant_model"])
-    p = predict(disturbance_from_log(ref, model), model, ControllerConfig.from_dict(stab.config["controller"]))
-    v = validate_prediction(p, stab, name=pair)
     assert abs(v.predicted_sensed.rms / v.measured_sensed.rms - 1) < 0.15
 
 
