@@ -38,7 +38,7 @@ def to_jsonable(obj: Any) -> Any:
 
 def print_json(obj: Any) -> None:
     """Print ``obj`` as indented strict JSON on stdout."""
-    print(json.dumps(to_jsonable(obj), indent=2, sort_keys=False, allow_nan=False))
+    print(json.dumps(to_jsonable(obj), indent=2, sort_keys=False, allow_nan=False, ensure_ascii=False))
 
 
 def progress(message: str) -> None:
