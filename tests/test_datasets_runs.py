@@ -131,10 +131,11 @@ def test_stabilized_push_run(logs):
     log = logs("push_stabilized")
     e_all, _ = _max_abs(log)
     e_late, _ = _max_abs(log, 1.5)
-    # documented: the 0.1 m/s velocity step at 0.5 s excites ~0.4 mm at the 14-16 Hz robot modes;
-    # the tuned loop attenuates it ~8x there, so the first second peaks above 20 um
+    # the 0.1 m/s velocity step at 0.5 s excites ~0.4 mm at the 14-16 Hz robot modes; the
+    # rejection tuning (controller.tune default) attenuates them ~140x there (the paper's fixed
+    # choices: ~10x, which peaked at 53 um), so the whole run stays within 20 um
     assert e_late < 20e-6
-    assert e_all < 60e-6
+    assert e_all < 20e-6
 
 
 def test_stabilizer_in_the_loop_is_controller_stabilizer_with_one_sample_delay(logs):
