@@ -17,7 +17,7 @@ TRUTH = PlantModel.nominal()
 
 @pytest.fixture(scope="module")
 def ident_log(tmp_path_factory):
-    logging_io = pytest.importorskip("logging_io")
+    import logging_io
     rng = np.random.default_rng(8)
     # tau on even, phi on odd lines of a 2 s period (both DOF at once, separable)
     e_tau = multisine(FS, 2.0, 15, 3.0, 80.0, line_step=2, rng=rng, phase="random")
@@ -60,7 +60,7 @@ def test_identify_json_model_and_report(ident_log, tmp_path, capsys):
 
 
 def test_identify_refuses_a_log_without_identification_samples(tmp_path, capsys):
-    logging_io = pytest.importorskip("logging_io")
+    import logging_io
     n = 5000
     frame = {"log_time_ns": (np.arange(n) * 200_000).astype(np.int64), "counter": np.arange(n, dtype=np.uint64),
              **{c: np.zeros(n) for c in ("x_l", "x_r", "i_des_l", "i_des_r", "i_meas_l", "i_meas_r", "tau_d", "phi_d",

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 import scipy.signal
 
+import controller
+
 from sysid import DofIdentifier, PlantModel, multisine
 from sysid.controller_frf import controller_feedback, controller_frf, ss_frf
 from sysid.synthetic import simulate_closed_loop
 
-controller = pytest.importorskip("controller")
 
 FS = 5000.0
 TRUTH = PlantModel.nominal()

@@ -17,16 +17,14 @@ import pytest
 from sysid import PlantModel
 from sysid.plant_id import identify_log
 
-datasets = pytest.importorskip("datasets")
+import datasets
 
 OBSERVABLE = 3e-3
 
 
 def _load(name):
-    try:
-        return datasets.load(name)
-    except Exception as exc:  # noqa: BLE001 - datasets not built in this checkout
-        pytest.skip(f"dataset {name} unavailable: {exc}")
+    # the datasets ship with the repository: a load failure is a defect, never a skip
+    return datasets.load(name)
 
 
 def observable_pairs(dof_model):
