@@ -248,6 +248,10 @@ def _tune_dof_rejection(
 
     o = options
     steps: list[str] = []
+    default_target = TuningOptions.__dataclass_fields__["target_resonance_hz"].default
+    if o.target_resonance_hz != default_target:
+        steps.append(f"{dof}: target_resonance_hz = {o.target_resonance_hz:g} Hz is not used by the rejection "
+                     "strategy (it searches resonance_grid_hz); use strategy='paper' for a fixed target")
     rb = o.robot_band_hz or robot_band_hz(plant)
     plants = [plant] + ([with_extra_delay(plant, o.robust_delay_s)] if o.robust_delay_s > 0 and isinstance(plant, DofModel) else [])
     # 1. P gain per candidate target resonance (the paper's step 1 at each target)

@@ -23,8 +23,18 @@ def files(tmp_path_factory):
 
 def test_tune_writes_a_loadable_config(files, capsys):
     _, _, ctl = files
+    from controller import TuningOptions, loop_spec, margins, robot_attenuation
+
     cfg = ControllerConfig.from_json(ctl.read_text())
-    assert cfg.tau.omega_c == pytest.approx(2 * 3.141592653589793 * 120.0, rel=1e-6)
+    # esu tune runs the default (rejection) strategy: the written design meets the stated margins
+    # on the model and rejects robot motion far better than the paper's ~10x at 14-16 Hz
+    o = TuningOptions()
+    for dof in ("tau", "phi"):
+        spec = loop_spec(PlantModel.nominal().dof(dof), cfg, dof)
+        m = margins(spec)
+        assert m.stable and abs(m.gain_margin_db) >= o.min_gain_margin_db
+        assert abs(m.phase_margin_deg) >= o.min_phase_margin_deg and m.modulus_margin >= o.min_modulus_margin * (1 - 1e-3)
+        assert robot_attenuation(spec) > 100
 
 
 def test_export_header_and_json(files, capsys):
@@ -46,7 +56,13 @@ def test_loop_json_and_figures(files, capsys):
     cases = {c["name"]: c for c in out["dof"]["tau"]["fig4_cases"]}
     assert not cases["P + I (no PPF)"]["stable_design"] and not cases["P + I (no PPF)"]["stable_implemented"]
     assert cases["PPF + PI (final)"]["stable_implemented"] and cases["P + PPF"]["stable_implemented"]
-    assert 115 < cases["high P"]["peak_hz"] < 125 and cases["high P"]["peak_db"] > 40
+    # high P: the resonance sqrt((k + kp) / m) of the tuned kp (closed form, delay-free), here ~207 Hz
+    import math
+
+    tau = PlantModel.nominal().tau
+    cfg = ControllerConfig.from_json(ctl.read_text())
+    f_hp = math.sqrt((1 / tau.platform.gain + cfg.tau.kp) / tau.mass) / (2 * math.pi)
+    assert cases["high P"]["peak_hz"] == pytest.approx(f_hp, rel=0.03) and cases["high P"]["peak_db"] > 40
     assert 20 < cases["low P"]["peak_hz"] < 25
     assert out["dof"]["tau"]["implemented"]["margins"]["stable"]
     for name in ("fig4_tau.png", "loop_tau.png", "fig4_phi.png", "loop_phi.png"):
