@@ -15,7 +15,9 @@ minimising the weighted peak transmissibility from robot (flange) motion to tool
     w = robot_weight inside the robot band (around the plant's robot poles), 1 elsewhere,
 
 subject to: closed loop stable and GM, PM, modulus margin >= the stated minima on the plant AND on
-the plant with ``robust_delay_s`` of extra input delay (a current loop the model may omit).
+the plant with ``robust_delay_s`` of extra input delay (a current loop the model may omit); a
+conditionally stable loop must also stand a gain reduction of ``min_gain_reduction_margin_db``
+(force saturation lowers the effective loop gain).
 
 The search vectorises over (rho, f_i) for each (f_t, nu, zeta_c): loop responses come from the
 controller's unit-gain discretization scaled by the gains (every part of the controller is
@@ -110,12 +112,13 @@ class LoopSearch:
     def __init__(self, plants: Sequence[PlantLike], fs_hz: float, delay_samples: int, method: str,
                  band_hz: tuple[float, float], robot_band: tuple[float, float], robot_weight: float,
                  min_modulus_margin: float, min_gain_margin_db: float = 0.0, min_phase_margin_deg: float = 0.0,
-                 n_margin: int = 1000, n_band: int = 120) -> None:
+                 min_gain_reduction_margin_db: float = 0.0, n_margin: int = 1000, n_band: int = 120) -> None:
         self.plants = tuple(plants)
         self.fs_hz, self.dt = float(fs_hz), 1.0 / float(fs_hz)
         self.delay_samples, self.method = int(delay_samples), method
         self.min_mm = float(min_modulus_margin)
         self.min_gm = 10.0 ** (float(min_gain_margin_db) / 20.0)
+        self.min_gr = 10.0 ** (max(float(min_gain_reduction_margin_db), float(min_gain_margin_db)) / 20.0)
         self.min_pm = math.radians(float(min_phase_margin_deg))
         nyq = 0.5 * self.fs_hz
         self.f_m = np.logspace(math.log10(min(1.0, band_hz[0])), math.log10(0.999 * nyq), n_margin)
@@ -195,7 +198,8 @@ class LoopSearch:
         return cost, mm, att
 
     def _gm_pm_ok(self, L: np.ndarray) -> np.ndarray:
-        """Grid check of |PM| >= min at every gain crossover and |ln GM| >= ln min at every phase crossover.
+        """Grid check of |PM| >= min at every gain crossover and, at every phase crossover, a gain-increase
+        margin >= ``min_gm`` or a gain-reduction margin <= ``1 / min_gr``.
 
         ``L`` has shape (a, b, n); crossovers are located between grid points and interpolated linearly.
         """
@@ -213,7 +217,9 @@ class LoopSearch:
         t = im[i, j, n] / (im[i, j, n] - im[i, j, n + 1])
         re = L.real[i, j, n] + t * (L.real[i, j, n + 1] - L.real[i, j, n])
         neg = re < 0
-        bad = np.abs(np.log(-1.0 / re[neg])) < math.log(self.min_gm)
+        gm = -1.0 / re[neg]
+        # a gain increase must be >= min_gm, a gain reduction (conditional stability) <= 1 / min_gr
+        bad = np.where(gm >= 1.0, np.log(gm) < math.log(self.min_gm), -np.log(gm) < math.log(self.min_gr))
         ok[i[neg][bad], j[neg][bad]] = False
         return ok
 

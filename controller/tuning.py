@@ -59,7 +59,9 @@ class TuningOptions:
     searches ``resonance_grid_hz`` x ``ppf_frequency_ratios`` (omega_c / resonance) x ``zeta_c_grid`` x
     ``rejection_ratio_grid`` PPF ratios in [0.02, 0.98] x ``integral_corner_grid_hz``, minimising
     ``max_{f in band_hz} w |e/z_f|`` (``w = robot_weight`` in ``robot_band_hz``, default around the
-    plant's robot poles), with the margins required also with ``robust_delay_s`` more plant delay.
+    plant's robot poles), with the margins required also with ``robust_delay_s`` more plant delay,
+    and a conditionally stable design must survive a loop-gain reduction of
+    ``min_gain_reduction_margin_db`` (saturation lowers the effective gain).
     Both use ``min_gain_margin_db``, ``min_phase_margin_deg``, ``min_modulus_margin`` and ``margin_grid``.
     """
 
@@ -85,6 +87,7 @@ class TuningOptions:
     robot_band_hz: tuple[float, float] | None = None
     robot_weight: float = 4.0
     robust_delay_s: float = 1.0e-4
+    min_gain_reduction_margin_db: float = 6.0
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -104,6 +107,9 @@ class TuningOptions:
             object.__setattr__(self, n, v)
         if not (math.isfinite(self.robot_weight) and self.robot_weight >= 1.0):
             raise TuningError(f"robot_weight must be a finite number >= 1; found {self.robot_weight!r}")
+        if not (math.isfinite(self.min_gain_reduction_margin_db) and self.min_gain_reduction_margin_db >= 0):
+            raise TuningError(f"min_gain_reduction_margin_db must be a finite number >= 0 dB; found "
+                              f"{self.min_gain_reduction_margin_db!r}")
         if not (math.isfinite(self.robust_delay_s) and self.robust_delay_s >= 0):
             raise TuningError(f"robust_delay_s must be a finite delay >= 0 s; found {self.robust_delay_s!r}")
         for n in ("target_resonance_hz", "zeta_c", "target_damping", "integral_corner_hz", "min_integral_corner_hz"):
@@ -219,10 +225,13 @@ def tune_dof(
     raise TuningError(f"{dof}: " + " | ".join(f"at {tt:g} Hz: {r}" for tt, r in reasons))
 
 
-def _meets(mg: Margins, o: TuningOptions) -> bool:
-    """Stable with ``|GM| >= min_gain_margin_db``, ``|PM| >= min_phase_margin_deg``, MM >= ``min_modulus_margin``."""
+def _meets(mg: Margins, o: TuningOptions, reduction: bool = False) -> bool:
+    """Stable with ``|GM| >= min_gain_margin_db``, ``|PM| >= min_phase_margin_deg``, MM >= ``min_modulus_margin``
+    (and with ``reduction``: any gain-reduction margin at least ``min_gain_reduction_margin_db`` below 0 dB)."""
+    red_ok = not reduction or mg.gain_reduction_margin <= 10.0 ** (-o.min_gain_reduction_margin_db / 20.0)
     return (
         mg.stable
+        and red_ok
         and abs(mg.gain_margin_db) >= o.min_gain_margin_db
         and abs(mg.phase_margin_deg) >= o.min_phase_margin_deg
         and mg.modulus_margin >= o.min_modulus_margin
@@ -230,8 +239,10 @@ def _meets(mg: Margins, o: TuningOptions) -> bool:
 
 
 def _fmt_margins(mg: Margins) -> str:
+    red = (f", gain-reduction margin {20 * math.log10(mg.gain_reduction_margin):.1f} dB"
+           if mg.gain_reduction_margin > 0 else "")
     return (f"GM {mg.gain_margin_db:.2f} dB at {mg.phase_crossover_hz:.1f} Hz, PM {mg.phase_margin_deg:.1f} deg at "
-            f"{mg.gain_crossover_hz:.1f} Hz, MM {mg.modulus_margin:.3f} at {mg.modulus_margin_hz:.1f} Hz")
+            f"{mg.gain_crossover_hz:.1f} Hz, MM {mg.modulus_margin:.3f} at {mg.modulus_margin_hz:.1f} Hz{red}")
 
 
 def _tune_dof_rejection(
@@ -267,11 +278,11 @@ def _tune_dof_rejection(
     if not p_gains:
         raise TuningError(f"{dof}: no target resonance gives a P gain: " + "; ".join(refused))
     ls = LoopSearch(plants, fs_hz, delay_samples, method, o.band_hz, rb, o.robot_weight, o.min_modulus_margin,
-                    o.min_gain_margin_db, o.min_phase_margin_deg)
+                    o.min_gain_margin_db, o.min_phase_margin_deg, o.min_gain_reduction_margin_db)
     specs = [LoopSpec(p, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz) for p in plants]
 
     def verify(p: DofControllerParams) -> bool:
-        return all(_meets(margins(sp.with_params(p), n_grid=o.margin_grid), o) for sp in specs)
+        return all(_meets(margins(sp.with_params(p), n_grid=o.margin_grid), o, reduction=True) for sp in specs)
 
     rhos = np.linspace(0.02, 0.98, o.rejection_ratio_grid)
     best, n_eval = search_design(ls, k, p_gains, o.ppf_frequency_ratios, o.zeta_c_grid, rhos,
@@ -282,7 +293,8 @@ def _tune_dof_rejection(
             f"{dof}: none of {n_eval} designs (target resonances {', '.join(f'{f:g}' for f in p_gains)} Hz, "
             f"omega_c/resonance {o.ppf_frequency_ratios}, zeta_c {o.zeta_c_grid}, PPF ratio 0.02..0.98, "
             f"integral corners {o.integral_corner_grid_hz} Hz) is stable with GM >= {o.min_gain_margin_db} dB, "
-            f"PM >= {o.min_phase_margin_deg} deg, MM >= {o.min_modulus_margin}{robust}. Relax the margins, "
+            f"PM >= {o.min_phase_margin_deg} deg, MM >= {o.min_modulus_margin}, gain-reduction margin >= "
+            f"{o.min_gain_reduction_margin_db:g} dB{robust}. Relax the margins, "
             "reduce robust_delay_s or the computation delay, or use strategy='paper'."
         )
     p = best.params
@@ -302,7 +314,8 @@ def _tune_dof_rejection(
         f"{', '.join(f'{x:g}' for x in o.integral_corner_grid_hz)} Hz), refined by pattern search; objective: "
         f"max over {o.band_hz[0]:g}-{o.band_hz[1]:g} Hz of w |e/z_f| with w = {o.robot_weight:g} in the robot band "
         f"{rb[0]:.1f}-{rb[1]:.1f} Hz, 1 elsewhere; constraints: stable, GM >= {o.min_gain_margin_db} dB, "
-        f"PM >= {o.min_phase_margin_deg} deg, MM >= {o.min_modulus_margin} on the plant{robust}"
+        f"PM >= {o.min_phase_margin_deg} deg, MM >= {o.min_modulus_margin}, any gain-reduction margin "
+        f">= {o.min_gain_reduction_margin_db:g} dB on the plant{robust}"
         + (f" (targets refused: {'; '.join(refused)})" if refused else "")
     )
     steps.append(

@@ -34,7 +34,7 @@ def test_tune_writes_a_loadable_config(files, capsys):
         m = margins(spec)
         assert m.stable and abs(m.gain_margin_db) >= o.min_gain_margin_db
         assert abs(m.phase_margin_deg) >= o.min_phase_margin_deg and m.modulus_margin >= o.min_modulus_margin * (1 - 1e-3)
-        assert robot_attenuation(spec) > 100
+        assert robot_attenuation(spec) > 60
 
 
 def test_export_header_and_json(files, capsys):

@@ -83,12 +83,14 @@ def test_rejection_attenuation_and_margins_against_python_control(nominal, rejec
         # the paper's design on the same oracle: ~10x; the rejection design must beat it by far
         att_paper = 1.0 / np.abs(_pc_robot_to_error(plant, _pc_loop(plant, paper.config.dof(dof)), f)).max()
         assert 8.0 < att_paper < 13.0
-        assert att_pc > 100.0 and att_pc > 8 * att_paper
-        # stable closed loop and the stated margins, by python-control
-        cl = control.feedback(L, 1)
-        assert np.all(np.abs(control.poles(cl)) < 1.0)
-        gm, pm, sm, *_ = control.stability_margins(L)
+        assert att_pc > 60.0 and att_pc > 6 * att_paper
+        # stable closed loop, also with the loop gain lowered by the required reduction margin
+        # (6 dB) or raised by the gain margin's minimum (2 dB), by python-control
         o = rejection.options
+        for scale_db in (0.0, -o.min_gain_reduction_margin_db, o.min_gain_margin_db * 0.99):
+            cl = control.feedback(L * 10 ** (scale_db / 20), 1)
+            assert np.all(np.abs(control.poles(cl)) < 1.0), scale_db
+        gm, pm, sm, *_ = control.stability_margins(L)
         assert abs(20 * math.log10(gm)) >= o.min_gain_margin_db
         assert abs(pm) >= o.min_phase_margin_deg
         assert sm >= o.min_modulus_margin

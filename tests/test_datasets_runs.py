@@ -132,7 +132,7 @@ def test_stabilized_push_run(logs):
     e_all, _ = _max_abs(log)
     e_late, _ = _max_abs(log, 1.5)
     # the 0.1 m/s velocity step at 0.5 s excites ~0.4 mm at the 14-16 Hz robot modes; the
-    # rejection tuning (controller.tune default) attenuates them ~140x there (the paper's fixed
+    # rejection tuning (controller.tune default) attenuates them ~76x there (the paper's fixed
     # choices: ~10x, which peaked at 53 um), so the whole run stays within 20 um
     assert e_late < 20e-6
     assert e_all < 20e-6
