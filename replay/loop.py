@@ -12,7 +12,7 @@ import numpy as np
 from replay.errors import ReplayInputError
 from replay.kernel import closed_loop_kernel, linear_ss_kernel
 from replay.plant import LoopPlant
-from replay.sensor import SensorModel
+from replay.sensor import NoiseDraw, SensorModel
 
 if TYPE_CHECKING:  # pragma: no cover
     from controller.matrices import StabilizerMatrices
@@ -52,6 +52,21 @@ def _as_n2(name: str, a: np.ndarray | None, n: int | None) -> np.ndarray:
     return arr
 
 
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(a, dtype=float))
+
+
+def _kernel_arrays(plant: LoopPlant, m: "StabilizerMatrices") -> tuple:
+    """The plant and controller arguments of :func:`replay.kernel.closed_loop_kernel`
+    (contiguous float64; the plant's part is cached on the plant)."""
+    Ap, bp, cp = plant.kernel_arrays
+    return (
+        Ap, bp, cp, _f64(m.A), _f64(m.B), _f64(m.C), _f64(m.D), _f64(m.sensor), _f64(np.linalg.inv(m.sensor)),
+        _f64(m.alloc), _f64(m.alloc_inv), float(m.f_peak_n), float(m.f_rms_n), float(m.thermal_a),
+        bool(m.thermal_limit), int(m.integrator_state), int(m.delay_samples),
+    )
+
+
 def run_closed_loop(
     plant: LoopPlant,
     matrices: "StabilizerMatrices",
@@ -88,27 +103,26 @@ def run_closed_loop(
         )
     w = _as_n2("w (open-loop tool motion)", w, None)
     n = w.shape[0]
-    if noise is None:
-        noise = sensor.noise(n, rng, plant.fs_hz) if rng is not None else np.zeros((n, 2))
-    noise = _as_n2("noise", noise, n)
-    setpoint = np.zeros((n, 2)) if setpoint is None else _as_n2("setpoint", setpoint, n)
+    if noise is not None:
+        draw = NoiseDraw(_as_n2("noise", noise, n), 1.0)
+    elif rng is not None:
+        draw = sensor.draw(n, rng, plant.fs_hz)  # the kernel forms the noise from these normals
+    else:
+        draw = NoiseDraw(np.zeros((n, 2)), 0.0)
+    setpoint = np.zeros((0, 2)) if setpoint is None else _as_n2("setpoint", setpoint, n)  # (0, 2): zero
     y_true = np.empty((n, 2))
     y_meas = np.empty((n, 2))
     force = np.empty((n, 2))
     p_th = np.empty((n, 2))
-    sat = np.empty(n, dtype=np.uint8)
-    m = matrices
-    f64 = lambda a: np.ascontiguousarray(np.asarray(a, dtype=float))  # noqa: E731
-    Ap, bp, cp = plant.per_dof()
-    closed_loop_kernel(
-        f64(Ap), f64(bp), f64(cp), f64(m.A), f64(m.B), f64(m.C), f64(m.D),
-        f64(m.sensor), f64(np.linalg.inv(m.sensor)), f64(m.alloc), f64(m.alloc_inv),
-        float(m.f_peak_n), float(m.f_rms_n), float(m.thermal_a), bool(m.thermal_limit),
-        int(m.integrator_state), int(m.delay_samples), w, noise, setpoint,
+    sat = np.empty(n, dtype=np.bool_)
+    args = _kernel_arrays(plant, matrices)
+    closed_loop_kernel(args[0].shape[1], args[3].shape[1])(
+        *args, w, draw.white, float(draw.white_gain),
+        draw.slow, float(draw.slow_b), float(draw.slow_gain), draw.slow_c0, setpoint,
         float(sensor.quantization_m), int(sensor.delay_samples), y_true, y_meas, force, p_th, sat,
     )
     t = np.arange(n) * dt
-    return LoopSignals(t, y_true, y_meas, force, p_th, sat.astype(bool))
+    return LoopSignals(t, y_true, y_meas, force, p_th, sat)
 
 
 def simulate_linear(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, u: np.ndarray,

@@ -30,6 +30,7 @@ All models stay in state space (never transfer-function polynomials).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -104,6 +105,11 @@ class LoopPlant:
     fs_hz: float
     delay_samples: tuple[int, int]
     dofs: tuple[StateSpaceArrays, StateSpaceArrays] | None = None
+
+    @functools.cached_property
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`per_dof` as contiguous float64, computed once per plant (the replay kernel's input)."""
+        return tuple(np.ascontiguousarray(a, dtype=float) for a in self.per_dof())
 
     def per_dof(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-DOF arrays zero-padded to a common order: ``A (2, n, n)``, ``b (2, n)``, ``c (2, n)``."""

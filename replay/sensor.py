@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
@@ -27,10 +27,47 @@ import scipy.signal
 
 from replay.errors import ReplayDataError, ReplayInputError
 
-__all__ = ["SENSOR_SCHEMA_VERSION", "SensorModel", "ar_fit", "estimate_quantization", "noise_floor_std",
+__all__ = ["SENSOR_SCHEMA_VERSION", "NoiseDraw", "SensorModel", "ar_fit", "estimate_quantization", "noise_floor_std",
            "fit_slow_component"]
 
 SENSOR_SCHEMA_VERSION = "1.0"
+
+
+@dataclass(frozen=True, eq=False)
+class NoiseDraw:
+    """The random numbers of one sensor-noise draw and the gains that form the noise from them:
+
+        n[k] = g_w e_w[k] + c[k],   c[k] = g_c e_c[k] + b c[k-1],   c[-1] = c0
+
+    Attributes
+    ----------
+    white : ndarray, shape (N, 2)
+        Standard normals ``e_w`` of the fast part (or, for AR noise, the ready fast part, ``g_w = 1``).
+    white_gain : float
+        ``g_w`` [m].
+    slow : ndarray, shape (N, 2) or (0, 2)
+        Standard normals ``e_c`` of the slow first-order part; ``(0, 2)`` when there is none.
+    slow_b, slow_gain : float
+        ``b = exp(-2 pi f_c / fs)`` and ``g_c = sqrt(1 - b^2) coloured_std_m`` [m].
+    slow_c0 : ndarray, shape (2,)
+        Stationary start ``c0`` [m].
+    """
+
+    white: np.ndarray
+    white_gain: float
+    slow: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    slow_b: float = 0.0
+    slow_gain: float = 0.0
+    slow_c0: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    def noise(self) -> np.ndarray:
+        """The noise ``(N, 2)`` [m], vectorised (``scipy.signal.lfilter`` on the first-order part)."""
+        out = self.white * self.white_gain
+        if self.slow.shape[0]:
+            v = self.slow_gain * self.slow
+            c, _ = scipy.signal.lfilter([1.0], [1.0, -self.slow_b], v, axis=0, zi=(self.slow_b * self.slow_c0)[None, :])
+            out = out + c
+        return out
 
 
 @dataclass(frozen=True)
@@ -93,24 +130,33 @@ class SensorModel:
         gain2 = float(np.sum(np.asarray(h[0]).ravel() ** 2))
         return self.noise_std_m / math.sqrt(gain2)
 
-    def noise(self, n_samples: int, rng: np.random.Generator, fs_hz: float = 5000.0) -> np.ndarray:
-        """Noise of both sensors, shape ``(n_samples, 2)`` [m] (independent, stationary start)."""
+    def draw(self, n_samples: int, rng: np.random.Generator, fs_hz: float = 5000.0) -> "NoiseDraw":
+        """The random numbers of one noise draw of both sensors (see :class:`NoiseDraw`).
+
+        ``NoiseDraw.noise()`` forms the noise from them; the replay kernel forms the same noise
+        inside its loop.
+        """
         if not isinstance(rng, np.random.Generator):
             raise ReplayInputError(f"rng must be a numpy.random.Generator; found {type(rng).__name__}")
         if not self.noise_ar:
-            out = rng.standard_normal((n_samples, 2)) * self.noise_std_m
+            white, gain = rng.standard_normal((n_samples, 2)), self.noise_std_m
         else:
             burn = 2000
             e = rng.standard_normal((n_samples + burn, 2)) * self.innovation_std()
             # AR(p) recursion n[k] = sum a_i n[k-i] + e[k] (low order, stable)
-            out = scipy.signal.lfilter([1.0], np.r_[1.0, -np.asarray(self.noise_ar)], e, axis=0)[burn:]
+            white = scipy.signal.lfilter([1.0], np.r_[1.0, -np.asarray(self.noise_ar)], e, axis=0)[burn:]
+            gain = 1.0
         if self.coloured_std_m > 0:
             b = math.exp(-2 * math.pi * self.coloured_corner_hz / fs_hz)
-            v = math.sqrt(1 - b * b) * self.coloured_std_m * rng.standard_normal((n_samples, 2))
+            g = math.sqrt(1 - b * b) * self.coloured_std_m
+            slow = rng.standard_normal((n_samples, 2))
             c0 = rng.standard_normal(2) * self.coloured_std_m  # stationary start
-            c, _ = scipy.signal.lfilter([1.0], [1.0, -b], v, axis=0, zi=(b * c0)[None, :])
-            out = out + c
-        return out
+            return NoiseDraw(white, gain, slow, b, g, c0)
+        return NoiseDraw(white, gain)
+
+    def noise(self, n_samples: int, rng: np.random.Generator, fs_hz: float = 5000.0) -> np.ndarray:
+        """Noise of both sensors, shape ``(n_samples, 2)`` [m] (independent, stationary start)."""
+        return self.draw(n_samples, rng, fs_hz).noise()
 
     def psd(self, f_hz: np.ndarray, fs_hz: float) -> np.ndarray:
         """One-sided noise PSD of one sensor [m^2/Hz] at ``f_hz``."""

@@ -165,3 +165,62 @@ def test_bad_shapes_raise_clear_errors():
         run_closed_loop(plant, m, np.full((10, 2), np.nan), SensorModel())
     with pytest.raises(ReplayInputError, match="controller rate"):
         run_closed_loop(loop_plant(model, 2500.0), m, np.zeros((10, 2)), SensorModel())
+
+
+def _mixed_order_model() -> PlantModel:
+    """tau: nominal with a 0.13 ms delay (fractional-delay states); phi: bare platform (order 2)."""
+    from dataclasses import replace
+
+    from sysid.model import DofModel, PlatformMode
+
+    nom = PlantModel.nominal()
+    return replace(nom, tau=replace(nom.tau, delay_s=0.13e-3),
+                   phi=DofModel(PlatformMode(f_hz=22.0, zeta=0.005, gain=nom.phi.platform.gain)))
+
+
+def test_kernel_matches_reference_for_other_plant_orders():
+    """The compiled loop is specialised per plant order; a zero-padded mixed-order plant (one DOF
+    with delay states, one bare platform) still equals the Stabilizer reference to 1e-9."""
+    rng = np.random.default_rng(4)
+    model = _mixed_order_model()
+    plant = loop_plant(model, FS)
+    orders = [s.A.shape[0] for s in plant.dofs]
+    assert orders[0] > 4 and orders[1] == 2, orders
+    config = paper_config(model, f_peak_n=2.0, f_rms_n=1.0, thermal_time_constant_s=0.05,
+                          thermal_action="limit", ramp_time_s=0.0)
+    n = 2000
+    w = _disturbance(n, rng) * 5.0
+    noise = 5e-6 * rng.standard_normal((n, 2))
+    got = run_closed_loop(plant, stabilizer_matrices(config), w, SensorModel(), noise=noise)
+    ref = reference_loop(plant, config, w, noise, np.zeros((n, 2)), 0.0, 0)
+    assert ref[3].mean() > 0.05, "the case must actually saturate"
+    np.testing.assert_array_equal(got.saturated, ref[3])
+    for a, b in zip((got.y_true, got.y_meas, got.force), ref[:3]):
+        assert np.max(np.abs(a - b) / np.max(np.abs(b), axis=0)) < 1e-9
+
+
+@pytest.mark.parametrize("sensor", [
+    SensorModel(noise_std_m=3e-6, quantization_m=0.5e-6, coloured_std_m=1.5e-6, coloured_corner_hz=5.0),
+    SensorModel(noise_std_m=3e-6, noise_ar=(0.6, -0.2), delay_samples=1),
+    SensorModel(noise_std_m=4e-6),
+])
+def test_noise_formed_in_the_loop_equals_the_vectorised_draw(sensor):
+    """``rng=``: the kernel forms white + slow noise from the drawn normals; the same generator
+    state through ``SensorModel.noise`` (numpy + scipy.signal.lfilter) gives the same run."""
+    model = PlantModel.nominal()
+    plant = loop_plant(model, FS)
+    m = stabilizer_matrices(paper_config(model, f_peak_n=2.0, f_rms_n=2.0))
+    n = 4000
+    w = _disturbance(n, np.random.default_rng(5)) * 5.0
+    fused = run_closed_loop(plant, m, w, sensor, rng=np.random.default_rng(6))
+    noise = sensor.noise(n, np.random.default_rng(6), FS)
+    given = run_closed_loop(plant, m, w, sensor, noise=noise)
+    assert given.saturated.mean() > 0.05
+    np.testing.assert_array_equal(fused.saturated, given.saturated)
+    for a, b in zip((fused.y_true, fused.y_meas, fused.force, fused.p_thermal),
+                    (given.y_true, given.y_meas, given.force, given.p_thermal)):
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b))
+    # and the noise it formed is the sensor model's: sensed minus true DOF = Phi (noise) without quantization
+    if sensor.quantization_m == 0 and sensor.delay_samples == 0:
+        Phi = sensor_matrix(paper_config(model).d_m)
+        np.testing.assert_allclose(fused.y_meas - fused.y_true, noise @ Phi.T, rtol=0, atol=1e-18)
