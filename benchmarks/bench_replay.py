@@ -1,15 +1,25 @@
-"""Replay speed: our compiled closed loop (saturation) + fixed-gain Kalman smoother vs peers, one run.
+"""Replay speed: our compiled closed loop (saturation, sensor noise formed in the loop) and the
+fixed-gain Kalman smoother of the disturbance extraction vs peers, one run, one core.
 
-60 s at 5 kHz on the nominal plant with the tuned stabilizer:
+60 s at 5 kHz on the nominal plant with the tuned stabilizer, force limit lowered so that the run
+saturates:
 
-* ours: ``replay.run_closed_loop`` (plant, stabilizer with anti-windup and thermal monitor, sensor
-  noise and quantization, force saturation, delay) and the fixed-gain Kalman filter + RTS smoother
-  of the disturbance extraction (both DOF);
+* ours, the replay: ``replay.run_closed_loop(..., rng=...)`` = the sensor-noise draw (standard
+  normals) + the compiled loop (plant, stabilizer with anti-windup and thermal monitor, sensor
+  noise white + slow part formed in the loop, quantization, force saturation, delay). This is what
+  ``replay.predict`` runs per replay; ``predict`` end to end (plant sampling, controller matrices,
+  metrics and verdict included) is timed as well;
+* ours, the extraction pre-step (once per logged run, not per replay): fixed-gain Kalman filter +
+  RTS smoother + ``T`` of a reference run, both DOF;
 * scipy.signal.dlsim on the linear part (the same closed loop without saturation as one
   state-space system; its output is also compared with ours, in a run that never saturates);
 * a Python loop: ``controller.Stabilizer.step`` + numpy plant (the test suite's reference), and
   filterpy's ``KalmanFilter.predict/update`` per sample for the filter; both timed on a shorter
   span and scaled per step.
+
+Single thread: ``NUMBA_NUM_THREADS=1`` (set before numba loads) and one BLAS thread
+(threadpoolctl). Each of our timings is the median (and best) of 7 repetitions of the full 60 s;
+the machine's load is printed alongside.
 
 Run: ``.venv/bin/python benchmarks/bench_replay.py``. Prints times, real-time factors and ratios.
 """
@@ -17,17 +27,23 @@ Run: ``.venv/bin/python benchmarks/bench_replay.py``. Prints times, real-time fa
 from __future__ import annotations
 
 import math
+import os
 import time
 
-import numpy as np
-import scipy.signal
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # before numba loads: one core
 
-from controller import Stabilizer, stabilizer_matrices, tune
-from replay.kalman import SCALE, fixed_gain_smoother, kalman_model, steady_state, tool_motion
-from replay.loop import run_closed_loop
-from replay.plant import loop_plant
-from replay.sensor import SensorModel
-from sysid.model import PlantModel
+import numpy as np  # noqa: E402
+import scipy.signal  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
+
+from controller import Stabilizer, stabilizer_matrices, tune  # noqa: E402
+from replay.disturbance import Disturbance  # noqa: E402
+from replay.kalman import SCALE, fixed_gain_smoother, kalman_model, steady_state, tool_motion  # noqa: E402
+from replay.loop import run_closed_loop  # noqa: E402
+from replay.plant import loop_plant  # noqa: E402
+from replay.predict import predict  # noqa: E402
+from replay.sensor import SensorModel  # noqa: E402
+from sysid.model import PlantModel  # noqa: E402
 
 FS = 5000.0
 DURATION_S = 60.0
@@ -101,56 +117,72 @@ def _chain_ns() -> float:
     return min(_timed(lambda: chain(2_000_000)) for _ in range(20)) / 2_000_000 * 1e9
 
 
+def _repeat(fn, n_rep: int = 7) -> tuple[float, float]:
+    """Median and best wall time of ``n_rep`` calls [s]."""
+    times = [_timed(fn) for _ in range(n_rep)]
+    return float(np.median(times)), min(times)
+
+
 def main() -> None:
+    with threadpool_limits(limits=1):
+        _main()
+
+
+def _main() -> None:
+    import numba
+
     rng = np.random.default_rng(0)
     model = PlantModel.nominal()
     config = tune(model).config
     m = stabilizer_matrices(config)
     # the timed run saturates: peak force limited to 0.8 N per actuator against the 0.5 Hz, 0.5 mm motion (about 1 N each)
-    m_sat = stabilizer_matrices(config.replace(f_peak_n=0.8, f_rms_n=0.8))
+    config_sat = config.replace(f_peak_n=0.8, f_rms_n=0.8)
+    m_sat = stabilizer_matrices(config_sat)
     plant = loop_plant(model, FS)
     n = int(DURATION_S * FS)
     w = _disturbance(n, rng)
     sensor = SensorModel(noise_std_m=3e-6, quantization_m=2.0**-23, coloured_std_m=1.5e-6, coloured_corner_hz=5.0)
-    run_closed_loop(plant, m_sat, w[:100], sensor, noise=sensor.noise(100, rng))  # compile / load cache
-    t0 = time.perf_counter()
-    noise = sensor.noise(n, rng, FS)  # the noise draw is part of a replay
-    t_noise = time.perf_counter() - t0
-    out = run_closed_loop(plant, m_sat, w, sensor, noise=noise)
-    t_loop = time.perf_counter() - t0
-    t_kernel = t_loop - t_noise
-    # the filter part: fixed-gain Kalman filter + RTS smoother, both DOF (disturbance extraction)
+    run_closed_loop(plant, m_sat, w[:100], sensor, rng=rng)  # compile / load cache
+    load = os.getloadavg()
+    print(f"replay of {DURATION_S:.0f} s at {FS:.0f} Hz ({n} steps), nominal plant, tuned stabilizer; "
+          f"numba threads {numba.get_num_threads()}, BLAS threads 1; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print("  (times: median and best of 7 runs of the full 60 s)")
+    t_draw, b_draw = _repeat(lambda: sensor.draw(n, rng, FS))
+    t_rep, b_rep = _repeat(lambda: run_closed_loop(plant, m_sat, w, sensor, rng=rng))
+    out = run_closed_loop(plant, m_sat, w, sensor, rng=np.random.default_rng(1))
+    noise = sensor.noise(n, np.random.default_rng(1), FS)
+    t_kernel, b_kernel = _repeat(lambda: run_closed_loop(plant, m_sat, w, sensor, noise=noise))
+    print(f"  ours  sensor-noise draw alone (1.2 M standard normals, numpy):             {t_draw * 1e3:7.1f} ms (best {b_draw * 1e3:.1f})")
+    print(f"  ours  closed loop alone, noise given (saturation, anti-windup, thermal, quantization): "
+          f"{t_kernel * 1e3:7.1f} ms (best {b_kernel * 1e3:.1f}) = {t_kernel / n * 1e9:5.1f} ns/step")
+    print(f"  ours  REPLAY = noise draw + closed loop with the noise formed in the loop:  {t_rep * 1e3:7.1f} ms "
+          f"(best {b_rep * 1e3:.1f}) -> {DURATION_S / t_rep:,.0f}x real time (best {DURATION_S / b_rep:,.0f}x; "
+          f"target >= 1000x: {'met' if DURATION_S / t_rep >= 1000 else 'NOT met'})")
+    print(f"  saturated samples in this run (peak force limited to 0.8 N): {out.saturated.mean():.1%}")
+    # predict() end to end on the same motion (plant sampling, controller matrices, metrics, verdict)
+    dist = Disturbance(np.arange(n) / FS, w, w, FS, True, sensor, (1.0, 1.0), "bench")
+    predict(dist, model, config_sat)
+    t_pred, b_pred = _repeat(lambda: predict(dist, model, config_sat, rng=rng), 5)
+    print(f"  ours  predict() end to end (+ ZOH sampling, matrices, metrics, verdict):   {t_pred * 1e3:7.1f} ms "
+          f"(best {b_pred * 1e3:.1f}) -> {DURATION_S / t_pred:,.0f}x real time")
+    # the extraction pre-step: fixed-gain Kalman filter + RTS smoother + T, both DOF (reference run)
     kms = [kalman_model(dof, FS, 1e-7, 10.0, blocked=True) for dof in (model.tau, model.phi)]
     sss = [steady_state(km) for km in kms]
     y_ref = w * SCALE
+
     def extract(sl):
         return [tool_motion(kms[j], fixed_gain_smoother(kms[j], sss[j], y_ref[sl, j])) for j in range(2)]
 
     extract(slice(0, 100))
-    t0 = time.perf_counter()
-    extract(slice(0, n))
-    t_filter = time.perf_counter() - t0
-    t_ours = t_loop + t_filter
-    print(f"replay of {DURATION_S:.0f} s at {FS:.0f} Hz ({n} steps), nominal plant, tuned stabilizer")
-    print(f"  ours  sensor-noise draw (white + slow part, 2 sensors):                {t_noise * 1e3:8.1f} ms")
-    print(f"  ours  closed loop (saturation, anti-windup, thermal, quantization):    {t_kernel * 1e3:8.1f} ms"
-          f"  = {t_kernel / n * 1e9:6.1f} ns/step -> {DURATION_S / t_kernel:,.0f}x real time alone")
-    print(f"  ours  fixed-gain Kalman filter + RTS smoother + T, 2 DOF (reference run): {t_filter * 1e3:8.1f} ms")
-    print(f"  ours  total: {t_ours * 1e3:.1f} ms -> {DURATION_S / t_ours:,.0f}x faster than real time "
-          f"(target >= 1000x: {'met' if DURATION_S / t_ours >= 1000 else 'NOT met'})")
-    print(f"  saturated samples in this run (peak force limited to 0.8 N): {out.saturated.mean():.1%}")
-    # the machine is shared: the best of many short chunks estimates the per-step cost of an
-    # uninterrupted core (time slices of other processes fall into some chunks, not all)
-    chunk = int(0.5 * FS)
-    best_loop = min(_timed(lambda: run_closed_loop(plant, m_sat, w[:chunk], sensor, noise=sensor.noise(chunk, rng, FS)))
-                    for _ in range(40))
-    best_filt = min(_timed(lambda: extract(slice(0, chunk))) for _ in range(40))
-    best = (best_loop + best_filt) / chunk * n
-    print(f"  best of 40 chunks of {chunk} steps: loop {best_loop / chunk * 1e9:.1f} ns/step, filter+smoother "
-          f"{best_filt / chunk * 1e9:.1f} ns/step (2 DOF) -> 60 s in {best * 1e3:.1f} ms = "
-          f"{DURATION_S / best:,.0f}x real time")
+    t_filter, b_filter = _repeat(lambda: extract(slice(0, n)))
+    print(f"  ours  extraction pre-step: Kalman filter + RTS smoother + T, 2 DOF (reference run): "
+          f"{t_filter * 1e3:7.1f} ms (best {b_filter * 1e3:.1f}) -> {DURATION_S / t_filter:,.0f}x real time")
+    t_all = t_rep + t_filter
+    print(f"  ours  extraction + replay together: {t_all * 1e3:.1f} ms -> {DURATION_S / t_all:,.0f}x real time "
+          f"(best {DURATION_S / (b_rep + b_filter):,.0f}x)")
     print(f"  machine load now: a dependent multiply-add chain takes {_chain_ns():.2f} ns/iteration "
-          "(4 cycles, about 1.9 ns, on an idle core of this 2.1 GHz machine)")
+          "(4 cycles, about 1.9 ns, on an idle core of this 2.1 GHz machine); "
+          f"load average {os.getloadavg()[0]:.2f}")
 
     # peer 1: scipy.signal.dlsim on the linear closed loop (no saturation, no quantization)
     A, B, C, D = linear_closed_loop(plant, m)
@@ -162,7 +194,7 @@ def main() -> None:
     lin = run_closed_loop(plant, m, w, SensorModel(), noise=noise)
     rel = np.max(np.abs(y_dlsim - lin.y_true)) / np.max(np.abs(lin.y_true))
     print(f"  scipy.signal.dlsim, linear part (one state-space system):              {t_dlsim * 1e3:8.1f} ms"
-          f"  -> ours (closed loop) is {t_dlsim / t_kernel:.1f}x faster; max rel. difference of y {rel:.1e}")
+          f"  -> ours (closed loop, noise given) is {t_dlsim / t_kernel:.1f}x faster; max rel. difference of y {rel:.1e}")
 
     # peer 2: Python loops (Stabilizer.step + numpy plant; filterpy per sample), scaled per step
     n_py = int(1.0 * FS)
@@ -180,7 +212,7 @@ def main() -> None:
         kf.update(y_ref[k, 0])
     t_fp = (time.perf_counter() - t0) / n_py * n * 2  # two DOF
     print(f"  Python loop, Stabilizer.step + numpy plant (scaled from {n_py} steps):   {t_py:8.1f} s"
-          f"  -> ours is {t_py / t_kernel:,.0f}x faster (max rel. difference {rel_py:.1e})")
+          f"  -> ours (closed loop, noise given) is {t_py / t_kernel:,.0f}x faster (max rel. difference {rel_py:.1e})")
     print(f"  Python loop, filterpy predict/update, 2 DOF (scaled, filter only):    {t_fp:8.1f} s"
           f"  -> ours (filter + smoother) is {t_fp / t_filter:,.0f}x faster")
 
