@@ -26,7 +26,7 @@ import functools
 import numba
 import numpy as np
 
-__all__ = ["closed_loop_kernel", "linear_ss_kernel"]
+__all__ = ["closed_loop_kernel", "linear_ss_kernel", "standard_normal_fill"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -192,6 +192,19 @@ def closed_loop_kernel(n_p: int, n_k: int = 3):
                     xp[j, i] = xp_new[j, i]
 
     return kernel
+
+
+@numba.njit(cache=True)
+def standard_normal_fill(rng, out):  # pragma: no cover - compiled
+    """Fill the C-contiguous ``out`` with ``rng.standard_normal(out.shape)``, in the same order.
+
+    numba's ``Generator.standard_normal`` is a port of numpy's ziggurat on the same bit generator:
+    the same numbers, and the generator is left in the same state (tests), but about 3x faster
+    here than numpy's own array fill (which calls the sampler through a pointer per number).
+    """
+    flat = out.reshape(-1)
+    for i in range(flat.shape[0]):
+        flat[i] = rng.standard_normal()
 
 
 @numba.njit(cache=True)

@@ -33,6 +33,15 @@ __all__ = ["SENSOR_SCHEMA_VERSION", "NoiseDraw", "SensorModel", "ar_fit", "estim
 SENSOR_SCHEMA_VERSION = "1.0"
 
 
+def _standard_normals(rng: np.random.Generator, n_samples: int) -> np.ndarray:
+    """``rng.standard_normal((n_samples, 2))``: the same numbers and generator state, compiled fill."""
+    from replay.kernel import standard_normal_fill
+
+    out = np.empty((n_samples, 2))
+    standard_normal_fill(rng, out)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class NoiseDraw:
     """The random numbers of one sensor-noise draw and the gains that form the noise from them:
@@ -139,17 +148,17 @@ class SensorModel:
         if not isinstance(rng, np.random.Generator):
             raise ReplayInputError(f"rng must be a numpy.random.Generator; found {type(rng).__name__}")
         if not self.noise_ar:
-            white, gain = rng.standard_normal((n_samples, 2)), self.noise_std_m
+            white, gain = _standard_normals(rng, n_samples), self.noise_std_m
         else:
             burn = 2000
-            e = rng.standard_normal((n_samples + burn, 2)) * self.innovation_std()
+            e = _standard_normals(rng, n_samples + burn) * self.innovation_std()
             # AR(p) recursion n[k] = sum a_i n[k-i] + e[k] (low order, stable)
             white = scipy.signal.lfilter([1.0], np.r_[1.0, -np.asarray(self.noise_ar)], e, axis=0)[burn:]
             gain = 1.0
         if self.coloured_std_m > 0:
             b = math.exp(-2 * math.pi * self.coloured_corner_hz / fs_hz)
             g = math.sqrt(1 - b * b) * self.coloured_std_m
-            slow = rng.standard_normal((n_samples, 2))
+            slow = _standard_normals(rng, n_samples)
             c0 = rng.standard_normal(2) * self.coloured_std_m  # stationary start
             return NoiseDraw(white, gain, slow, b, g, c0)
         return NoiseDraw(white, gain)

@@ -224,3 +224,16 @@ def test_noise_formed_in_the_loop_equals_the_vectorised_draw(sensor):
     if sensor.quantization_m == 0 and sensor.delay_samples == 0:
         Phi = sensor_matrix(paper_config(model).d_m)
         np.testing.assert_allclose(fused.y_meas - fused.y_true, noise @ Phi.T, rtol=0, atol=1e-18)
+
+
+@pytest.mark.parametrize("bitgen", [np.random.PCG64, np.random.SFC64, np.random.MT19937])
+def test_compiled_normal_fill_is_numpys_draw(bitgen):
+    """The compiled fill gives numpy's standard normals and leaves the generator in numpy's state."""
+    from replay.kernel import standard_normal_fill
+
+    r_ours, r_np = np.random.Generator(bitgen(11)), np.random.Generator(bitgen(11))
+    out = np.empty((5001, 2))
+    standard_normal_fill(r_ours, out)
+    np.testing.assert_array_equal(out, r_np.standard_normal((5001, 2)))
+    np.testing.assert_array_equal(r_ours.standard_normal(9), r_np.standard_normal(9))
+    assert r_ours.random() == r_np.random()
