@@ -39,7 +39,7 @@ import scipy.optimize
 
 from controller.config import ControllerConfig, DofControllerParams
 from controller.errors import TuningError
-from controller.loop import LoopSpec, Margins, closed_loop_poles, loop_response, margins
+from controller.loop import LoopSpec, Margins, closed_loop_poles, loop_response, margins, noise_rms_gain
 from controller.response import plant_response
 from sysid.model import DofModel, PlantModel
 
@@ -330,7 +330,7 @@ def _tune_dof_rejection(
     steps.append(
         f"{dof}: robot motion -> tool error attenuated {att:.1f}x (worst case) in the robot band {rb[0]:.1f}-{rb[1]:.1f} Hz, "
         f"at least {att_band:.1f}x over {o.band_hz[0]:g}-{o.band_hz[1]:g} Hz (worst at {f_worst:.1f} Hz); "
-        f"margins: {_fmt_margins(mg)}"
+        f"sensor-noise gain ||T||_2 = {noise_rms_gain(spec):.3f}; margins: {_fmt_margins(mg)}"
         + (f"; with {o.robust_delay_s * 1e6:.0f} us more delay: {_fmt_margins(mg_r)}" if mg_r is not None else "")
     )
     band = (best.target_hz / 2.0, min(2.5 * best.target_hz, 0.45 * fs_hz))

@@ -108,7 +108,8 @@ def test_rejection_margins_hold_with_the_robust_delay(nominal, rejection):
         assert abs(m.phase_margin_deg) >= o.min_phase_margin_deg
         assert m.modulus_margin >= o.min_modulus_margin * (1 - 1e-3)
     text = "\n".join(rejection.steps)
-    for word in ("chose target resonance", "attenuated", "robot band", "GM", "100 us more delay"):
+    for word in ("chose target resonance", "attenuated", "robot band", "GM", "100 us more delay", "||T||_2",
+                 "gain-reduction margin"):
         assert word in text
 
 
