@@ -159,7 +159,8 @@ def verdict(spec: Spec, t: np.ndarray, e_true: np.ndarray, f_rms_monitor: np.nda
     if spec.max_abs_e_phi_rad is not None:
         checks.append(_exceed_check("max |e_phi|", t, np.abs(e_true[:, 1]), spec.max_abs_e_phi_rad, 1e6, "µrad", dt))
     if spec.rms_force_n is not None:
-        checks.append(_exceed_check("continuous RMS force", t, f_rms_monitor.max(axis=1), spec.rms_force_n, 1.0, "N", dt))
+        checks.append(_exceed_check("continuous RMS force", t, np.maximum(f_rms_monitor[:, 0], f_rms_monitor[:, 1]),
+                                    spec.rms_force_n, 1.0, "N", dt))
     if spec.max_saturation_s is not None:
         sat_s = float(np.sum(saturated) * dt)
         first = float(t[int(np.argmax(saturated))]) if saturated.any() else None

@@ -132,25 +132,32 @@ def predict(
     matrices = stabilizer_matrices(config)
     rng = rng if rng is not None else np.random.default_rng(0)
     sig = run_closed_loop(loop_plant(model, config.fs_hz), matrices, disturbance.w, sensor, rng=rng, setpoint=setpoint)
-    sp = np.zeros_like(sig.y_true) if setpoint is None else np.asarray(setpoint, dtype=float)
-    keep = sig.t >= spec.settle_s
-    if keep.sum() < 2:
+    # t is increasing: the evaluated span t >= settle_s is a suffix, taken as views (no copies);
+    # each DOF's column made contiguous once
+    i0 = int(np.searchsorted(sig.t, spec.settle_s, side="left"))
+    if sig.t.size - i0 < 2:
         raise ReplayInputError(f"the run ({sig.t[-1]:.3f} s) is shorter than settle_s = {spec.settle_s} s")
-    t = sig.t[keep]
-    e_true = (sp - sig.y_true)[keep]
-    e_sensed = (sp - sig.y_meas)[keep]
+    t = sig.t[i0:]
+    sp = None if setpoint is None else np.asarray(setpoint, dtype=float)[i0:]
+
+    def error(y: np.ndarray, j: int) -> np.ndarray:  # e = setpoint - y
+        col = y[i0:, j]
+        return -col if sp is None else sp[:, j] - col
+
+    e_true = [error(sig.y_true, j) for j in range(2)]
+    e_sensed = [error(sig.y_meas, j) for j in range(2)]
     stats = {
-        "tau_true": error_stats(t, e_true[:, 0]),
-        "phi_true": error_stats(t, e_true[:, 1]),
-        "tau_sensed": error_stats(t, e_sensed[:, 0]),
-        "phi_sensed": error_stats(t, e_sensed[:, 1]),
-        "tau_unstabilized": error_stats(t, disturbance.d[keep, 0]),
-        "phi_unstabilized": error_stats(t, disturbance.d[keep, 1]),
+        "tau_true": error_stats(t, e_true[0]),
+        "phi_true": error_stats(t, e_true[1]),
+        "tau_sensed": error_stats(t, e_sensed[0]),
+        "phi_sensed": error_stats(t, e_sensed[1]),
+        "tau_unstabilized": error_stats(t, np.ascontiguousarray(disturbance.d[i0:, 0])),
+        "phi_unstabilized": error_stats(t, np.ascontiguousarray(disturbance.d[i0:, 1])),
     }
-    f = sig.force[keep]
-    cont = np.sqrt(sig.p_thermal[keep])
+    f = [np.ascontiguousarray(sig.force[i0:, j]) for j in range(2)]
+    cont = np.sqrt(sig.p_thermal[i0:])
     dt = 1.0 / config.fs_hz
-    sat = sig.saturated[keep]
+    sat = sig.saturated[i0:]
     tau_max = stats["tau_true"].max_abs
     return Prediction(
         disturbance=disturbance,
@@ -158,10 +165,10 @@ def predict(
         sensor=sensor,
         spec=spec,
         stats=stats,
-        peak_force_n=tuple(float(v) for v in np.abs(f).max(axis=0)),
-        rms_force_n=tuple(float(v) for v in np.sqrt(np.mean(f**2, axis=0))),
-        max_continuous_rms_force_n=tuple(float(v) for v in cont.max(axis=0)),
+        peak_force_n=tuple(float(np.max(np.abs(fj))) for fj in f),
+        rms_force_n=tuple(float(np.sqrt(np.mean(fj * fj))) for fj in f),
+        max_continuous_rms_force_n=(float(cont[:, 0].max()), float(cont[:, 1].max())),
         saturation_s=float(sat.sum() * dt),
         reduction_factor=float(stats["tau_unstabilized"].max_abs / tau_max) if tau_max > 0 else float("inf"),
-        verdict=verdict(spec, t, e_true, cont, sat),
+        verdict=verdict(spec, t, np.c_[e_true[0], e_true[1]], cont, sat),
     )

@@ -93,3 +93,44 @@ def test_band_rms_of_white_noise_matches_closed_form():
     f, p = error_psd(e, FS)
     for lo, hi in ((10.0, 50.0), (200.0, 2500.0)):
         assert band_rms(f, p, (lo, hi)) == pytest.approx(3e-6 * math.sqrt(2 * (hi - lo) / FS), rel=0.03)
+
+
+@pytest.mark.parametrize("with_setpoint", [False, True])
+def test_predict_statistics_equal_plain_numpy_on_the_signals(with_setpoint):
+    """The prediction's numbers (computed on views of the evaluated span) equal the textbook
+    formulas applied with a boolean mask to the run's signals (the previous implementation)."""
+    from test_replay_kernel import paper_config
+
+    model = PlantModel.nominal()
+    n = int(1.5 * FS)
+    t = np.arange(n) / FS
+    rng = np.random.default_rng(12)
+    w = np.c_[400e-6 * np.sin(2 * math.pi * 3 * t), 2e-3 * np.sin(2 * math.pi * 2 * t)] + 1e-6 * rng.standard_normal((n, 2))
+    d = 1.3 * w
+    sensor = SensorModel(noise_std_m=3e-6, coloured_std_m=1e-6, coloured_corner_hz=5.0)
+    dist = Disturbance(t, w, d, FS, True, sensor, (1.0, 1.0), "sines")
+    sp = np.c_[np.full(n, 5e-6), np.zeros(n)] if with_setpoint else None
+    config = paper_config(model, f_peak_n=0.6, f_rms_n=0.4, thermal_time_constant_s=0.1)
+    spec = Spec(settle_s=0.3, max_saturation_s=0.01)
+    p = predict(dist, model, config, spec=spec, setpoint=sp, rng=np.random.default_rng(3))
+    s = p.signals
+    keep = s.t >= spec.settle_s
+    spk = np.zeros((n, 2)) if sp is None else sp
+    e = (spk - s.y_true)[keep]
+    es = (spk - s.y_meas)[keep]
+    for key, col in (("tau_true", e[:, 0]), ("phi_true", e[:, 1]), ("tau_sensed", es[:, 0]),
+                     ("tau_unstabilized", d[keep, 0])):
+        a = np.abs(col)
+        st = p.stats[key]
+        assert st.max_abs == pytest.approx(a.max() * 1e6, rel=1e-12)
+        assert st.rms == pytest.approx(math.sqrt(np.mean(col**2)) * 1e6, rel=1e-12)
+        assert st.p99 == pytest.approx(np.percentile(a, 99) * 1e6, rel=1e-12)
+        assert st.t_max_s == s.t[keep][np.argmax(a)]
+    f = s.force[keep]
+    assert s.saturated[keep].mean() > 0.01, "the case must saturate"
+    np.testing.assert_allclose(p.peak_force_n, np.abs(f).max(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(p.rms_force_n, np.sqrt(np.mean(f**2, axis=0)), rtol=1e-12)
+    np.testing.assert_allclose(p.max_continuous_rms_force_n, np.sqrt(s.p_thermal[keep]).max(axis=0), rtol=1e-12)
+    assert p.saturation_s == pytest.approx(s.saturated[keep].sum() / FS, rel=1e-12)
+    ref = verdict(spec, s.t[keep], e, np.sqrt(s.p_thermal[keep]), s.saturated[keep])
+    assert p.verdict == ref and not p.verdict.passed
