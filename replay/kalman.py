@@ -24,6 +24,7 @@ which equals the time-varying filter after its transient (tests check this again
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -118,29 +119,34 @@ def tool_motion(km: KalmanModel, z: np.ndarray) -> np.ndarray:
     T = km.T
     c = np.ascontiguousarray
     out = np.empty(z.shape[0])
-    _siso_column_sim(c(T.A), c(T.B[:, 0]), c(T.C[0]), _static_state(T, float(z[0, col])), z, col, out)
+    _siso_column_sim(T.A.shape[0])(c(T.A), c(T.B[:, 0]), c(T.C[0]), _static_state(T, float(z[0, col])), z, col, out)
     return out
 
 
-@numba.njit(cache=True)
-def _siso_column_sim(A, b, c, x0, z, col, out):  # pragma: no cover - compiled
-    """``x[k+1] = A x + b z[k, col]``, ``out[k] = c . x[k]`` (strictly proper SISO, from ``x0``)."""
-    n = A.shape[0]
-    x = x0.copy()
-    xn = np.zeros(n)
-    for k in range(z.shape[0]):
-        acc = 0.0
-        for j in range(n):
-            acc += c[j] * x[j]
-        out[k] = acc
-        u = z[k, col]
-        for i in range(n):
-            acc = b[i] * u
+@functools.lru_cache(maxsize=None)
+def _siso_column_sim(n: int):
+    """Compiled SISO simulation for state order ``n`` (a compile-time constant: unrolled products)."""
+
+    @numba.njit(cache=True)
+    def sim(A, b, c, x0, z, col, out):  # pragma: no cover - compiled
+        """``x[k+1] = A x + b z[k, col]``, ``out[k] = c . x[k]`` (strictly proper SISO, from ``x0``)."""
+        x = x0.copy()
+        xn = np.zeros(n)
+        for k in range(z.shape[0]):
+            acc = 0.0
             for j in range(n):
-                acc += A[i, j] * x[j]
-            xn[i] = acc
-        for i in range(n):
-            x[i] = xn[i]
+                acc += c[j] * x[j]
+            out[k] = acc
+            u = z[k, col]
+            for i in range(n):
+                acc = b[i] * u
+                for j in range(n):
+                    acc += A[i, j] * x[j]
+                xn[i] = acc
+            for i in range(n):
+                x[i] = xn[i]
+
+    return sim
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,47 +190,51 @@ def _predict(F, zf, nt, zp):  # pragma: no cover - compiled
     zp[nt + 2] = a
 
 
-@numba.njit(cache=True)
-def _filter_kernel(F, H, K, y, z0, z_f, z_p, store_filtered, store_pred):  # pragma: no cover - compiled
-    """Fixed-gain filter; fills ``z_f`` / ``z_p`` when asked (else they may be 1-row dummies);
-    returns the innovation energy ``sum(nu^2)``."""
-    n = z0.shape[0]
+@functools.lru_cache(maxsize=None)
+def _kernels(n: int):
+    """Compiled fixed-gain filter and RTS smoother for state order ``n`` (compile-time constant,
+    so the small products unroll; compiled once per order and cached on disk)."""
     nt = n - 3
-    zp = z0.copy()
-    zf = np.zeros(n)
-    ss = 0.0
-    for k in range(y.shape[0]):
-        innov = y[k]
-        for j in range(n):
-            innov -= H[0, j] * zp[j]
-        ss += innov * innov
-        for j in range(n):
-            if store_pred:
-                z_p[k, j] = zp[j]
-            zf[j] = zp[j] + K[j, 0] * innov
-            if store_filtered:
-                z_f[k, j] = zf[j]
-        _predict(F, zf, nt, zp)
-    return ss
 
-
-@numba.njit(cache=True)
-def _smoother_in_place(F, G, z):  # pragma: no cover - compiled
-    """RTS backward pass over filtered states ``z`` (overwritten by the smoothed ones):
-    ``z_s[k] = z_f[k] + G (z_s[k+1] - F z_f[k])`` (``F z_f[k]`` recomputed, not stored)."""
-    N, n = z.shape
-    nt = n - 3
-    zp = np.zeros(n)
-    diff = np.zeros(n)
-    for k in range(N - 2, -1, -1):
-        _predict(F, z[k], nt, zp)
-        for i in range(n):
-            diff[i] = z[k + 1, i] - zp[i]
-        for i in range(n):
-            acc = z[k, i]
+    @numba.njit(cache=True)
+    def filt(F, H, K, y, z0, z_f, z_p, store_filtered, store_pred):  # pragma: no cover - compiled
+        """Fixed-gain filter; fills ``z_f`` / ``z_p`` when asked (else they may be 1-row dummies);
+        returns the innovation energy ``sum(nu^2)``."""
+        zp = z0.copy()
+        zf = np.zeros(n)
+        ss = 0.0
+        for k in range(y.shape[0]):
+            innov = y[k]
             for j in range(n):
-                acc += G[i, j] * diff[j]
-            z[k, i] = acc
+                innov -= H[0, j] * zp[j]
+            ss += innov * innov
+            for j in range(n):
+                if store_pred:
+                    z_p[k, j] = zp[j]
+                zf[j] = zp[j] + K[j, 0] * innov
+                if store_filtered:
+                    z_f[k, j] = zf[j]
+            _predict(F, zf, nt, zp)
+        return ss
+
+    @numba.njit(cache=True)
+    def smooth(F, G, z):  # pragma: no cover - compiled
+        """RTS backward pass over filtered states ``z`` (overwritten by the smoothed ones):
+        ``z_s[k] = z_f[k] + G (z_s[k+1] - F z_f[k])`` (``F z_f[k]`` recomputed, not stored)."""
+        N = z.shape[0]
+        zp = np.zeros(n)
+        diff = np.zeros(n)
+        for k in range(N - 2, -1, -1):
+            _predict(F, z[k], nt, zp)
+            for i in range(n):
+                diff[i] = z[k + 1, i] - zp[i]
+            for i in range(n):
+                acc = z[k, i]
+                for j in range(n):
+                    acc += G[i, j] * diff[j]
+                z[k, i] = acc
+
+    return filt, smooth
 
 
 def _initial_state(km: KalmanModel, y0: float) -> np.ndarray:
@@ -254,7 +264,8 @@ def fixed_gain_filter(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> tuple[
     n = km.F.shape[0]
     z_f = np.empty((y.size, n))
     z_p = np.empty((y.size, n))
-    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p, True, True)
+    filt, _ = _kernels(n)
+    filt(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z_f, z_p, True, True)
     return z_f, z_p
 
 
@@ -266,8 +277,9 @@ def fixed_gain_smoother(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> np.n
     """
     y = _checked(y)
     z = np.empty((y.size, km.F.shape[0]))
-    _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z, z[:1], True, False)
-    _smoother_in_place(km.F, ss.G, z)
+    filt, smooth = _kernels(km.F.shape[0])
+    filt(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), z, z[:1], True, False)
+    smooth(km.F, ss.G, z)
     return z
 
 
@@ -275,7 +287,8 @@ def log_likelihood(km: KalmanModel, ss: SteadyState, y: np.ndarray) -> float:
     """Gaussian log-likelihood of ``y`` from the innovations ``nu = y - H z_pred`` (steady ``S``)."""
     y = _checked(y)
     dummy = np.zeros((1, km.F.shape[0]))
-    e = _filter_kernel(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), dummy, dummy, False, False)
+    filt, _ = _kernels(km.F.shape[0])
+    e = filt(km.F, km.H, ss.K, y, _initial_state(km, float(y[0])), dummy, dummy, False, False)
     return float(-0.5 * (e / ss.S + y.size * math.log(2 * math.pi * ss.S)))
 
 
