@@ -73,3 +73,37 @@ def test_missing_file_is_a_clear_error(tmp_path, capsys):
     assert main(["tune", str(tmp_path / "nope.json")]) == 2
     err = capsys.readouterr().err
     assert "cannot read the plant model" in err and "esu identify" in err and "No such file" in err
+
+
+def test_tune_strategy_paper_places_the_p_resonance_at_the_target(files, tmp_path):
+    """``esu tune --strategy paper --target-hz 120``: with kp alone, the sampled loop (ZOH plant, one
+    sample of computation delay) has its resonant closed-loop pole at 120 Hz, checked with python-control;
+    omega_c sits there and zeta_c = 0.5 (the paper's choices)."""
+    import math
+
+    import control
+    import numpy as np
+
+    _, model, _ = files
+    ctl = tmp_path / "paper.json"
+    assert main(["tune", str(model), "--strategy", "paper", "--target-hz", "120", "-o", str(ctl)]) == 0
+    cfg = ControllerConfig.from_json(ctl.read_text())
+    dt = 1.0 / cfg.fs_hz
+    P = PlantModel.nominal().tau.to_control(cfg.fs_hz)
+    delay = control.tf([1.0], [1.0, 0.0], dt) ** cfg.delay_samples
+    # u = kp e, e = -tau (P part only, the paper's step 1): closed loop of kp z^-d P in negative feedback
+    cl = control.feedback(cfg.tau.kp * delay * P, 1)
+    s = np.log(control.poles(cl).astype(complex)) / dt
+    f = np.abs(s) / (2 * math.pi)
+    zeta = -s.real / np.abs(s)
+    resonant = f[(zeta < 0.3) & (f > 60) & (f < 400)]
+    assert resonant.max() == pytest.approx(120.0, rel=1e-2)
+    assert cfg.tau.omega_c == pytest.approx(2 * math.pi * 120.0, rel=1e-9)
+    assert cfg.tau.zeta_c == 0.5
+
+
+def test_tune_rejects_an_unknown_strategy(files, capsys):
+    _, model, _ = files
+    with pytest.raises(SystemExit):
+        main(["tune", str(model), "--strategy", "lqr"])
+    assert "invalid choice" in capsys.readouterr().err

@@ -1,4 +1,9 @@
-"""``esu tune MODEL.json -o controller.json``: tune the PPF + PI stabilizer per the paper."""
+"""``esu tune MODEL.json -o controller.json``: tune the PPF + PI stabilizer.
+
+``--strategy rejection`` (default) searches the paper's free choices for the best rejection of robot
+motion under the margin constraints; ``--strategy paper`` follows the paper's fixed procedure
+(``--target-hz``, ``--zeta-c``, ``--damping``, ``--integral-hz`` apply to it only).
+"""
 
 from __future__ import annotations
 
@@ -13,10 +18,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", metavar="controller.json", help="write the controller configuration here")
     parser.add_argument("--base", metavar="controller.json",
                         help="keep geometry, limits, rate and delay of this configuration (gains are replaced)")
-    parser.add_argument("--target-hz", type=float, default=120.0, help="closed-loop resonance of the P gain [Hz]")
-    parser.add_argument("--zeta-c", type=float, default=0.5, help="PPF filter damping ratio")
-    parser.add_argument("--damping", type=float, default=0.05, help="target damping of the closed-loop resonance")
-    parser.add_argument("--integral-hz", type=float, default=5.0, help="largest integral corner kp*2*pi*f_i [Hz]")
+    parser.add_argument("--strategy", choices=("rejection", "paper"), default="rejection",
+                        help="rejection: search resonance, PPF and I corner for the least robot-motion -> tool-error "
+                        "transmissibility under the margins (default); paper: the paper's fixed procedure")
+    parser.add_argument("--target-hz", type=float, default=120.0,
+                        help="paper strategy: closed-loop resonance of the P gain [Hz]")
+    parser.add_argument("--zeta-c", type=float, default=0.5, help="paper strategy: PPF filter damping ratio")
+    parser.add_argument("--damping", type=float, default=0.05, help="paper strategy: target damping of the closed-loop resonance")
+    parser.add_argument("--integral-hz", type=float, default=5.0, help="paper strategy: largest integral corner kp*2*pi*f_i [Hz]")
     parser.add_argument("--min-gm-db", type=float, default=2.0, help="required gain margin [dB]")
     parser.add_argument("--min-pm-deg", type=float, default=10.0, help="required phase margin [deg]")
     parser.add_argument("--min-mm", type=float, default=0.15, help="required modulus margin min|1+L|")
@@ -37,11 +46,14 @@ def run(args: argparse.Namespace) -> int:
     options = TuningOptions(
         target_resonance_hz=args.target_hz, zeta_c=args.zeta_c, target_damping=args.damping,
         integral_corner_hz=args.integral_hz, min_gain_margin_db=args.min_gm_db,
-        min_phase_margin_deg=args.min_pm_deg, min_modulus_margin=args.min_mm,
+        min_phase_margin_deg=args.min_pm_deg, min_modulus_margin=args.min_mm, strategy=args.strategy,
     )
     fields = {k: v for k, v in (("fs_hz", args.fs_hz), ("delay_samples", args.delay_samples),
                                 ("discretization", args.discretization)) if v is not None}
-    progress(f"tune: {args.model} (target {args.target_hz} Hz, damping {args.damping})")
+    if args.strategy == "paper":
+        progress(f"tune: {args.model} (paper strategy: target {args.target_hz} Hz, damping {args.damping})")
+    else:
+        progress(f"tune: {args.model} (rejection strategy: searching the design grid, a few seconds)")
     result = tune(plant, options, base=base, **fields)
     if args.output:
         write_text(args.output, result.config.to_json() + "\n")
