@@ -27,7 +27,7 @@ from replay.plant import LoopPlant, loop_plant, transmissibility_discrete, trans
 from replay.pipeline import NamedLog, PipelineResult, run_pipeline
 from replay.predict import Prediction, predict
 from replay.report import RunResult, verdict_text, write_report
-from replay.sensor import SensorModel, fit_slow_component
+from replay.sensor import NoiseDraw, SensorModel, fit_slow_component
 from replay.validation import Validation, tolerance_um, validate_prediction
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "LoopPlant",
     "LoopSignals",
     "NamedLog",
+    "NoiseDraw",
     "PipelineResult",
     "Prediction",
     "ReplayDataError",
