@@ -152,7 +152,8 @@ def _main() -> None:
     out = run_closed_loop(plant, m_sat, w, sensor, rng=np.random.default_rng(1))
     noise = sensor.noise(n, np.random.default_rng(1), FS)
     t_kernel, b_kernel = _repeat(lambda: run_closed_loop(plant, m_sat, w, sensor, noise=noise))
-    print(f"  ours  sensor-noise draw alone (1.2 M standard normals, compiled fill):    {t_draw * 1e3:7.1f} ms (best {b_draw * 1e3:.1f})")
+    print(f"  ours  sensor-noise draw alone (1.2 M standard normals, compiled fill):    {t_draw * 1e3:7.1f} ms "
+          f"(best {b_draw * 1e3:.1f})")
     print(f"  ours  closed loop alone, noise given (saturation, anti-windup, thermal, quantization): "
           f"{t_kernel * 1e3:7.1f} ms (best {b_kernel * 1e3:.1f}) = {t_kernel / n * 1e9:5.1f} ns/step")
     print(f"  ours  REPLAY = noise draw + closed loop with the noise formed in the loop:  {t_rep * 1e3:7.1f} ms "

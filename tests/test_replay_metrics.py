@@ -105,7 +105,8 @@ def test_predict_statistics_equal_plain_numpy_on_the_signals(with_setpoint):
     n = int(1.5 * FS)
     t = np.arange(n) / FS
     rng = np.random.default_rng(12)
-    w = np.c_[400e-6 * np.sin(2 * math.pi * 3 * t), 2e-3 * np.sin(2 * math.pi * 2 * t)] + 1e-6 * rng.standard_normal((n, 2))
+    w = np.c_[400e-6 * np.sin(2 * math.pi * 3 * t), 2e-3 * np.sin(2 * math.pi * 2 * t)]
+    w = w + 1e-6 * rng.standard_normal((n, 2))
     d = 1.3 * w
     sensor = SensorModel(noise_std_m=3e-6, coloured_std_m=1e-6, coloured_corner_hz=5.0)
     dist = Disturbance(t, w, d, FS, True, sensor, (1.0, 1.0), "sines")
