@@ -110,9 +110,15 @@ SCENARIOS: dict[str, Scenario] = {
                                  "multisine, tau on even and phi on odd lines, 3 logged periods of 2 s")
             for p in ("a", "b", "c")
         ],
-        Scenario("ident_closed_loop", "ident_closed", 6.0, pose="b", preroll_s=4.0, excitation_peak_n=2.0,
-                 excitation_band_hz=(1.0, 200.0),
-                 description="closed-loop identification at pose b: multisine added to the running stabilizer"),
+        # closed loop: the stiff stabilizer (kp ~ 90x the spring) cancels the excitation force, so the plant is
+        # seen only through y ~ r / K; the information goes with |r|^2 and the record length. 25 N peak (the
+        # controller's own peak current then ~26 N of the 35 N), only the lines where the plant's modes are
+        # (5-50 Hz), 5 s periods (0.4 Hz per DOF: several lines in each mode's half-power band), 3 periods
+        # (2 fitted, 1 held out) = 15 s, 7.4 MB
+        Scenario("ident_closed_loop", "ident_closed", 15.0, pose="b", preroll_s=5.0, excitation_peak_n=25.0,
+                 excitation_period_s=5.0, excitation_band_hz=(5.0, 50.0),
+                 description="closed-loop identification at pose b: periodic multisine (25 N peak, 5-50 Hz, tau on "
+                             "even and phi on odd lines, 3 logged periods of 5 s) added to the running stabilizer"),
         _horizontal("003mps", _SLOW, "blocked", "0.03 m/s (peak) minimum-jerk move over part of the path (0.88 -> 0.96 m), springs blocked"),
         _horizontal("003mps", _SLOW, "stabilizing", "0.03 m/s (peak) minimum-jerk move over part of the path (0.88 -> 0.96 m), stabilized"),
         _horizontal("1mps", _FAST, "blocked", "1 m/s (peak) minimum-jerk forward and backward over the whole path, springs blocked"),

@@ -77,10 +77,6 @@ def test_open_loop_datasets_meet_the_targets(name):
             pid.dof_[dof].order_reason_
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known gap: on ident_closed_loop (3 periods, 2 N peak excitation, the controller's current 3.5x the "
-    "excitation) the indirect fit (closed-loop domain, known controller) puts the tau platform frequency "
-    "1.4 % off (target 0.2 %; phi: 0.20 %, at the target); the closed-loop FRF scatters 10-50 % around the modes"))
 def test_closed_loop_dataset_meets_twice_the_targets():
     log = _load("ident_closed_loop")
     truth = PlantModel.from_dict(log.truth["plant_model"])
@@ -88,8 +84,12 @@ def test_closed_loop_dataset_meets_twice_the_targets():
         warnings.simplefilter("ignore")
         pid = identify_log(log, name="ident_closed_loop")
     assert pid.closed_loop_
+    assert {pid.dof_[d].estimator_ for d in ("tau", "phi")} == {"indirect"}
     bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
     assert not bad, bad
+    for dof in ("tau", "phi"):
+        assert len(pid.model_.dof(dof).robot_pairs) == len(observable_pairs(truth.dof(dof))), \
+            pid.dof_[dof].order_reason_
 
 
 def test_pose_runs_show_the_robot_pair_moving_as_in_the_truth():
