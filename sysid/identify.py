@@ -362,17 +362,22 @@ class DofIdentifier:
                 grown = [fit_ml(i) for i in _grown(base.model, frf)]
                 base = min(grown, key=lambda g: g.chi2)
             fits[self.n_pairs] = base
-        # nested starts: grow a pair where the whitened residual is largest, or drop a cancelling pair,
-        # and keep whichever fit of each order explains the data better (guards against local minima)
+        # nested starts: grow a pair at each of the largest peaks of the whitened residual of the
+        # best few fits of one pair less (a wrong lower-order fit, e.g. a "pair" correcting a misplaced
+        # platform mode, must not trap the higher orders), or drop a cancelling pair; keep whichever
+        # fit of each order explains the data best (guards against local minima)
+        pool: dict[int, list[MlFit]] = {k: [f] for k, f in fits.items()}
         for k in candidates:
             # grow only when the direct start is missing or did not explain clearly more than one pair less
             suspicious = k not in fits or (k - 1 in fits and (fits[k].chi2 > 0.9 * fits[k - 1].chi2
                                                                or fits[k].reduced_chi2 > 1.5))
             if k - 1 in fits and suspicious:
-                for init in _grown(fits[k - 1].model, frf):
-                    fit = fit_ml(init)
-                    if k not in fits or fit.chi2 < fits[k].chi2 * (1 - 1e-9):
-                        fits[k] = fit
+                for base in sorted(pool.get(k - 1, []), key=lambda g: g.chi2)[:N_GROW_BASES]:
+                    for init in _grown(base.model, frf):
+                        fit = fit_ml(init)
+                        pool.setdefault(k, []).append(fit)
+                        if k not in fits or fit.chi2 < fits[k].chi2 * (1 - 1e-9):
+                            fits[k] = fit
         for k in sorted(candidates, reverse=True):
             if (k in fits and k - 1 in candidates and fits[k].model.robot_pairs
                     and (k - 1 not in fits or fits[k - 1].reduced_chi2 > 1.5 or fits[k].cancelling_zeros())):
@@ -484,11 +489,39 @@ def _init_peak(frf: Frf) -> DofModel:
     return _with_gain_refit(DofModel(PlatformMode(f0, 0.01, 1.0)), frf)
 
 
-def _grown(model: DofModel, frf: Frf) -> list[DofModel]:
-    """Start values with one more pair, placed where the whitened residual of ``model`` peaks."""
+#: growth starts: residual peaks tried per lower-order fit, and how many lower-order fits are grown
+N_GROW_PEAKS, N_GROW_BASES = 3, 2
+
+
+def _residual_peaks(r: np.ndarray, f_hz: np.ndarray, n: int, min_sep: float = 0.05) -> list[float]:
+    """Frequencies [Hz] of the ``n`` largest local maxima of ``r``, at least ``min_sep`` (relative) apart."""
+    inner = np.flatnonzero((r[1:-1] >= r[:-2]) & (r[1:-1] >= r[2:])) + 1
+    cand = np.concatenate([inner, [int(np.argmax(r))]])
+    out: list[float] = []
+    for i in cand[np.argsort(-r[cand], kind="stable")]:
+        f0 = float(f_hz[i])
+        if all(abs(f0 / g - 1) > min_sep for g in out):
+            out.append(f0)
+        if len(out) == n:
+            break
+    return out
+
+
+def _grown(model: DofModel, frf: Frf, n_peaks: int = N_GROW_PEAKS) -> list[DofModel]:
+    """Start values with one more pair, placed at the ``n_peaks`` largest peaks of the whitened residual of ``model``.
+
+    Each peak gives two starts: the pole 3 % below the zero and 3 % above it.
+    """
     r = np.abs(frf.H - model.frequency_response(frf.f_hz)) / np.sqrt(frf.var)
     r = np.convolve(r, np.ones(3) / 3, mode="same")
-    f0 = float(frf.f_hz[int(np.argmax(r))])
+    out = []
+    for f0 in _residual_peaks(r, frf.f_hz, n_peaks):
+        out += _pair_starts(model, frf, f0)
+    return out
+
+
+def _pair_starts(model: DofModel, frf: Frf, f0: float) -> list[DofModel]:
+    """``model`` with one more pair at ``f0`` [Hz] (pole below and above the zero), gain refitted."""
     out = []
     for a, b in ((0.97, 1.03), (1.03, 0.97)):
         pair = RobotPair(pole_f_hz=f0 * a, pole_zeta=0.02, zero_f_hz=f0 * b, zero_zeta=0.02)
