@@ -104,3 +104,26 @@ def test_pose_runs_show_the_robot_pair_moving_as_in_the_truth():
     # the arm's first mode falls from pose a (retracted) to c (stretched), as in the truth
     assert np.all(np.diff(true) < 0) and np.all(np.diff(est) < 0)
     np.testing.assert_allclose(est, true, rtol=0.01)
+
+
+def test_closed_loop_rerun_with_a_wider_band_and_other_noise_finds_both_pairs():
+    """The shipped closed-loop rig (truth seed, controller) re-run in memory with a 4-60 Hz multisine and
+    another noise seed. The one-pair fit there is a trap (a "pair" at 21.9/22.3 Hz correcting the
+    platform); growing only the best lower-order fit at its largest residual peak stayed in it (tau f
+    0.87 % off, one pair, chi2 630 vs 172 at the truth basin). Growth from several peaks and fits finds
+    both pairs."""
+    import dataclasses
+
+    from controller import ControllerConfig
+
+    shipped = _load("ident_closed_loop")
+    sc = dataclasses.replace(datasets.get_scenario("ident_closed_loop"), excitation_band_hz=(4.0, 60.0))
+    run = datasets.simulate(sc, 8, truth_seed=shipped.config["truth_seed"],
+                            controller_config=ControllerConfig.from_dict(shipped.config["controller"]))
+    truth = PlantModel.from_dict(run.truth["plant_model"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pid = identify_log(run, name="rerun")
+    bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
+    assert not bad, bad
+    assert len(pid.model_.tau.robot_pairs) == len(observable_pairs(truth.tau)) == 2, pid.dof_["tau"].order_reason_
