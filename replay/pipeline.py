@@ -127,23 +127,24 @@ def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = 
 
 
 def tune_with_fallback(model: Any, base: Any, progress: Callable[[str], None]) -> tuple[Any, tuple[str, ...]]:
-    """``controller.tune`` with the default targets; if they cannot be met, lower the closed-loop
-    resonance target (100 Hz, then 80 Hz) and say so in the steps."""
+    """``controller.tune`` with its default (rejection) strategy; if no design meets the margins,
+    the paper's procedure (which itself lowers its resonance target from 120 Hz down to 60 Hz),
+    and say so in the steps."""
     from controller.errors import TuningError
     from controller.tuning import TuningOptions, tune
 
     notes: list[str] = []
-    for f_hz in (None, 100.0, 80.0):
-        opts = TuningOptions() if f_hz is None else TuningOptions(target_resonance_hz=f_hz)
+    for strategy in ("rejection", "paper"):
         try:
-            res = tune(model, opts, base=base)
-            if notes:
-                notes.append(f"tuned with target_resonance_hz = {opts.target_resonance_hz} Hz instead")
-            return res.config, tuple(notes) + tuple(str(s) for s in getattr(res, "steps", ()))
+            res = tune(model, TuningOptions(strategy=strategy), base=base)
         except TuningError as exc:
-            notes.append(f"tuning for a {opts.target_resonance_hz:g} Hz closed-loop resonance failed: {str(exc)[:300]}")
+            notes.append(f"tuning with the {strategy} strategy failed: {str(exc)[:300]}")
             progress(f"tune: {notes[-1]}")
-    raise ReplayDataError("tuning failed for every resonance target: " + " | ".join(notes))
+            continue
+        if notes:
+            notes.append(f"tuned with the {strategy} strategy instead")
+        return res.config, tuple(notes) + tuple(str(s) for s in res.steps)
+    raise ReplayDataError("tuning failed with every strategy: " + " | ".join(notes))
 
 
 def _measured_controller(nl: NamedLog) -> Any:
