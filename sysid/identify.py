@@ -367,13 +367,23 @@ class DofIdentifier:
         # platform mode, must not trap the higher orders), or drop a cancelling pair; keep whichever
         # fit of each order explains the data best (guards against local minima)
         pool: dict[int, list[MlFit]] = {k: [f] for k, f in fits.items()}
+
+        def suspicious(k: int, strict: bool) -> bool:
+            # the direct start is missing or did not explain clearly more than one pair less
+            # (strict: the extra pair explains almost nothing, the signature of a trapped fit)
+            return k not in fits or (k - 1 in fits and (fits[k].chi2 > 0.9 * fits[k - 1].chi2
+                                                         or (not strict and fits[k].reduced_chi2 > 1.5)))
+
         for k in candidates:
-            # grow only when the direct start is missing or did not explain clearly more than one pair less
-            suspicious = k not in fits or (k - 1 in fits and (fits[k].chi2 > 0.9 * fits[k - 1].chi2
-                                                               or fits[k].reduced_chi2 > 1.5))
-            if k - 1 in fits and suspicious:
-                for base in sorted(pool.get(k - 1, []), key=lambda g: g.chi2)[:N_GROW_BASES]:
-                    for init in _grown(base.model, frf):
+            # first the best lower-order fit at its largest residual peak; more peaks and fits only
+            # while the extra pair still explains almost nothing (keeps the common case at two fits)
+            for n_bases, n_peaks in ((1, 1), (N_GROW_BASES, N_GROW_PEAKS)):
+                if k - 1 not in fits or not suspicious(k, strict=n_peaks > 1):
+                    break
+                for b, base in enumerate(sorted(pool.get(k - 1, []), key=lambda g: g.chi2)[:n_bases]):
+                    for j, init in enumerate(_grown(base.model, frf, n_peaks)):
+                        if n_peaks > 1 and b == 0 and j < 2:
+                            continue  # tried in the first pass
                         fit = fit_ml(init)
                         pool.setdefault(k, []).append(fit)
                         if k not in fits or fit.chi2 < fits[k].chi2 * (1 - 1e-9):
