@@ -19,7 +19,7 @@ import scipy.signal
 
 from sysid.errors import SysidError
 
-__all__ = ["Frf", "frf_periodic", "frf_welch", "frf_welch_matrix", "discard_for_settling"]
+__all__ = ["Frf", "frf_periodic", "frf_welch", "frf_welch_matrix", "discard_for_settling", "transient_periods"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,6 +85,55 @@ def discard_for_settling(period_samples: int, n_periods: int, fs_hz: float, sett
     """
     n_drop = int(math.ceil(settle_s * fs_hz / period_samples - 1e-9))
     return max(0, min(n_drop, n_periods - 2))
+
+
+def transient_periods(signals: Sequence[np.ndarray], period_samples: int, *, lines: Sequence[int] | None = None,
+                      threshold: float = 2.0) -> int:
+    """Number of leading periods that still carry a transient, from the data themselves.
+
+    For each candidate start ``d`` the spectra ``X_p`` (excited bins ``k``) of the later periods
+    ``p > d`` give the periodic mean and the noise spread; period ``d`` is steady state when its
+    deviation from that mean is what the noise explains (pooled over the lines):
+
+        F_d = sum_k |X_dk - mean_p X_pk|^2 / ((1 + 1/R) sum_k s2_k),  s2_k = sum_p |X_pk - mean|^2 / (R - 1)
+
+    (``R`` later periods; ``F_d ~ 1`` in steady state, an F(2n, 2n(R-1)) variate for n lines).
+    The first ``d`` with ``F_d < threshold`` in every signal is returned; at most ``P - 2`` (two
+    periods are kept for a variance).
+
+    Parameters
+    ----------
+    signals : sequence of ndarray, each shape (n,)
+        E.g. ``(u, y)``; a transient in any of them counts.
+    period_samples : int
+        Excitation period [samples].
+    lines : sequence of int, optional
+        Excited bins of one period (default: all bins but DC).
+    threshold : float
+        ``F_d`` above which a period is taken as transient.
+    """
+    N = int(period_samples)
+    drop = 0
+    for x in signals:
+        x = _series("signal", x)
+        P = x.size // N
+        if P < 3:
+            continue
+        X = np.fft.rfft(x[: P * N].reshape(P, N), axis=1)
+        k = np.arange(1, X.shape[1]) if lines is None else np.asarray(lines, dtype=int)
+        X = X[:, k[(k > 0) & (k < X.shape[1])]]
+        d = drop
+        while d < P - 2:
+            rest = X[d + 1 :]
+            R = rest.shape[0]
+            m = rest.mean(axis=0)
+            s2 = np.sum(np.abs(rest - m) ** 2) / (R - 1)
+            F = np.sum(np.abs(X[d] - m) ** 2) / ((1 + 1 / R) * s2) if s2 > 0 else math.inf
+            if F < threshold:
+                break
+            d += 1
+        drop = max(drop, d)
+    return drop
 
 
 def frf_periodic(

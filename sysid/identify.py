@@ -17,7 +17,7 @@ import numpy as np
 
 from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.errors import SysidError, SysidWarning
-from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch
+from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch, transient_periods
 from sysid.ml import MlFit, ml_fit
 from sysid.model import DofModel, PlatformMode, RobotPair
 from sysid.rational import complex_modes
@@ -85,8 +85,11 @@ class DofIdentifier:
         Welch segment length [samples] (default: ``fs / resolution_hz`` or ``n // 8``).
     resolution_hz : float or None
         Required line spacing [Hz]; the fit refuses a record too short for it.
-    settle_s : float
+    settle_s : float or "auto"
         Time dropped at the start as transient [s] (periodic: whole periods covering it).
+        ``"auto"`` (periodic excitation only; else 0 s): drop the leading periods whose spectrum
+        differs from the later periods' mean by more than their spread explains
+        (:func:`sysid.frf.transient_periods`), e.g. none when the log starts in periodic steady state.
     fit_delay : bool
         Estimate the input-output delay.
     min_coherence : float
@@ -120,11 +123,13 @@ class DofIdentifier:
         Everything suspicious (also issued as :class:`SysidWarning`).
     band_hz_ : (float, float)
         Band actually fitted.
+    settle_periods_ : int
+        Leading excitation periods dropped as transient (periodic estimators).
     """
 
     def __init__(self, *, band_hz: tuple[float, float] = (4.0, 60.0), n_pairs: int | None = None,
                  max_pairs: int = 2, estimator: str = "auto", nperseg: int | None = None,
-                 resolution_hz: float | None = None, settle_s: float = 5.0, fit_delay: bool = True,
+                 resolution_hz: float | None = None, settle_s: float | str = 5.0, fit_delay: bool = True,
                  min_coherence: float = 0.5, holdout_fraction: float = 0.2, max_lag: int = 100,
                  subspace_check: bool = True) -> None:
         self.band_hz = band_hz
@@ -145,10 +150,19 @@ class DofIdentifier:
         self.warnings_.append(msg)
         warnings.warn(msg, SysidWarning, stacklevel=3)
 
-    def _periods(self, N: int, n_fit: int, fs_hz: float) -> tuple[int, int]:
-        """Whole periods in the fit part and how many lead periods are dropped for ``settle_s``."""
+    def _periods(self, N: int, n_fit: int, fs_hz: float, signals=(), lines=None) -> tuple[int, int]:
+        """Whole periods in the fit part and how many lead periods are dropped for ``settle_s``.
+
+        ``settle_s="auto"``: the periods that :func:`sysid.frf.transient_periods` finds in
+        ``signals`` (decided once per fit and kept, so the bootstrap uses the same periods).
+        """
         n_per = n_fit // N
-        return n_per, discard_for_settling(N, n_per, fs_hz, self.settle_s)
+        if self.settle_s == "auto":
+            if signals:
+                self.settle_periods_ = transient_periods([x[: n_per * N] for x in signals], N, lines=lines)
+            return n_per, int(getattr(self, "settle_periods_", 0))
+        self.settle_periods_ = discard_for_settling(N, n_per, fs_hz, self.settle_s)
+        return n_per, self.settle_periods_
 
     def _frf(self, u, y, fs_hz, excitation, r, controller_frf, n_fit) -> Frf:
         est = self.estimator
@@ -168,21 +182,22 @@ class DofIdentifier:
             if self.resolution_hz is not None and fs_hz / N > self.resolution_hz * (1 + 1e-9):
                 raise SysidError(f"the excitation period gives {fs_hz / N:.4g} Hz line spacing; "
                                  f"{self.resolution_hz} Hz was requested. Use a longer multisine period.")
-            n_per, drop = self._periods(N, n_fit, fs_hz)
+            n_per, drop = self._periods(N, n_fit, fs_hz, (u, y), desc.get("lines"))
             return frf_periodic(u[: n_per * N], y[: n_per * N], fs_hz, N, lines=desc.get("lines"),
                                 discard_periods=drop)
         if est == "indirect" and periodic:
             if r is None or controller_frf is None:
                 raise SysidError("estimator 'indirect' needs the excitation r and controller_frf (the known controller)")
             N = int(desc["period_samples"])
-            n_per, drop = self._periods(N, n_fit, fs_hz)
+            n_per, drop = self._periods(N, n_fit, fs_hz, (r, y), desc.get("lines"))
             T = frf_periodic(r[: n_per * N], y[: n_per * N], fs_hz, N, lines=desc.get("lines"),
                              discard_periods=drop)
             self._closed_T = T
             return frf_indirect_periodic(r[: n_per * N], y[: n_per * N], fs_hz, N, controller_frf,
                                          lines=desc.get("lines"), discard_periods=drop)
         nperseg = self.nperseg or (int(round(fs_hz / self.resolution_hz)) if self.resolution_hz else None)
-        s0 = int(round(self.settle_s * fs_hz)) if n_fit > 4 * int(round(self.settle_s * fs_hz)) else 0
+        settle = 0.0 if self.settle_s == "auto" else float(self.settle_s)
+        s0 = int(round(settle * fs_hz)) if n_fit > 4 * int(round(settle * fs_hz)) else 0
         if nperseg is not None and n_fit - s0 < 2 * nperseg:
             raise SysidError(
                 f"record too short for the requested resolution: {(n_fit - s0) / fs_hz:.1f} s available for fitting, "
@@ -316,6 +331,8 @@ class DofIdentifier:
             r = np.asarray(r, dtype=float)
             if r.shape != u.shape:
                 raise SysidError(f"r must have the shape of u {u.shape}; found {r.shape}")
+        if not (self.settle_s == "auto" or (isinstance(self.settle_s, (int, float)) and self.settle_s >= 0)):
+            raise SysidError(f"settle_s must be a time >= 0 [s] or 'auto'; found {self.settle_s!r}")
         if not (0 <= self.holdout_fraction < 0.9):
             raise SysidError(f"holdout_fraction must be in [0, 0.9); found {self.holdout_fraction}")
         n = u.size

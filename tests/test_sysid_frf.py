@@ -9,6 +9,7 @@ import pytest
 
 from sysid import (
     DofModel,
+    PlantModel,
     PlatformMode,
     RobotPair,
     SysidError,
@@ -122,3 +123,27 @@ def test_bad_frf_input_is_refused_with_a_reason():
         frf_welch(np.array([1.0, np.nan] * 100), np.ones(200), FS)
     with pytest.raises(SysidError, match="H1"):
         frf_welch(np.ones(2000), np.ones(2000), FS, estimator="H3")
+
+
+def test_transient_periods_drops_exactly_the_periods_whose_transient_exceeds_the_noise():
+    """From rest, the nominal platform (zeta 0.005: envelope exp(-0.7 t)) rings for seconds. The exact
+    transient is the difference to the same input in periodic steady state (pre-rolled 20 periods);
+    its energy per period on the excited lines, in units of the noise there, says which periods a
+    noise-level test must drop: the first kept one carries < 1.5 noise units, the last dropped > 0.5."""
+    from sysid.frf import transient_periods
+
+    rng = np.random.default_rng(11)
+    plant = PlantModel.nominal().tau
+    N, P, pre, sd = int(FS), 12, 20, 2e-5
+    exc = multisine(FS, 1.0, P + pre, 5.0, 50.0)
+    u = exc.signal
+    y_ss = simulate_open_loop(plant, u, FS, rng)[pre * N :]      # periodic steady state
+    y_rest = simulate_open_loop(plant, u[: P * N], FS, rng)       # from rest: steady state + transient
+    noise = sd * rng.standard_normal(P * N)
+    lines = exc.description["lines"]
+    d = transient_periods([y_rest + noise], N, lines=lines)
+    X = np.fft.rfft((y_rest - y_ss).reshape(P, N), axis=1)[:, lines]
+    units = np.sum(np.abs(X) ** 2, axis=1) / (len(lines) * N * sd**2)  # E|noise bin|^2 = N sd^2
+    assert d >= 2 and units[d] < 1.5 and units[d - 1] > 0.5, (d, units[: d + 2])
+    # in steady state nothing is dropped
+    assert transient_periods([u[: P * N], y_ss + noise], N, lines=lines) == 0
