@@ -8,7 +8,7 @@ from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.coordinates import currents_to_dof_forces, dof_forces_to_currents, sensors_to_dof
 from sysid.errors import ModelError, SysidError, SysidWarning
 from sysid.excitation import Excitation, log_chirp, multisine, prbs, scale_to_limits
-from sysid.frf import Frf, frf_periodic, frf_welch, frf_welch_matrix
+from sysid.frf import Frf, frf_periodic, frf_welch, frf_welch_matrix, transient_periods
 from sysid.identify import DofIdentifier
 from sysid.ml import MlFit, ml_fit
 from sysid.model import (
@@ -71,6 +71,7 @@ __all__ = [
     "stabilization_diagram",
     "summary",
     "track_table",
+    "transient_periods",
     "two_mass_dof",
     "validate",
 ]
