@@ -153,7 +153,10 @@ def _check_times(topic: str, df: pd.DataFrame, nominal_dt: float | None, out: li
         regular = None if regular_only else (d > 0.5 * ref) & (d <= 1.5 * ref)
         dr = d if regular is None else d[regular]
         # std from integer ns deviations, so a perfectly regular stream gives exactly 0
-        std_s = float((dr - med).std()) * 1e-9 if dr.size else float("nan")
+        if d_min == d_max:  # every interval equal (and regular): the deviations are all 0
+            std_s = 0.0
+        else:
+            std_s = float((dr - med).std()) * 1e-9 if dr.size else float("nan")
         tol = JITTER_FRACTION * ref
         if not (d_min >= ref - tol and d_max <= ref + tol):
             jit = np.abs(d - ref) > tol

@@ -8,6 +8,7 @@ and a one-byte stride), so there is no per-message Python work on the fast path.
 from __future__ import annotations
 
 import struct
+import threading
 import zlib
 from dataclasses import dataclass, field
 from typing import Iterator
@@ -33,6 +34,7 @@ _OP_MESSAGE = 0x05
 _OP_MESSAGE_INDEX = 0x07
 _CDR_LE = int.from_bytes(CDR_HEADER, "little")
 _INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
+_TLS = threading.local()
 
 
 class ChunkDamage(Exception):
@@ -58,11 +60,19 @@ class ChunkRef:
     message_index: dict[int, np.ndarray] | None = field(default=None)
 
 
-def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
+def decompress(ref: ChunkRef, data: bytes, max_bytes: int, out: bytearray | None = None) -> np.ndarray:
     """Decompress a chunk's records and check them; returns a ``uint8`` array.
 
     The declared uncompressed size is checked against ``max_bytes`` *before* anything is
     allocated, and the decompressor is capped at the declared size.
+
+    Parameters
+    ----------
+    out : bytearray, optional
+        A reusable buffer: zstd chunks are decompressed straight into its first
+        ``ref.uncompressed_size`` bytes (a new buffer is used when it is too small), and the
+        returned array is a view of it, valid until the buffer is used again. A buffer reused from chunk to chunk stays
+        in the CPU cache and is not page-faulted in anew for every chunk.
 
     Raises
     ------
@@ -88,7 +98,17 @@ def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
             params = zstandard.get_frame_parameters(data)
             if params.content_size not in (zstandard.CONTENTSIZE_UNKNOWN, size):
                 raise ChunkDamage(f"zstd frame declares {params.content_size} bytes, chunk header {size}")
-            out = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+            if out is None:
+                res: bytes | memoryview = _zstd().decompress(data, max_output_size=size)
+            else:
+                res = memoryview(out if len(out) >= size else bytearray(size))[:size]
+                reader = _zstd().stream_reader(data, read_across_frames=False)
+                got = reader.readinto(res)
+                # reading on after the declared size lets zstd finish the frame (and verify its
+                # checksum); a frame longer than declared yields more bytes here
+                if got == size and reader.read(1):
+                    raise ChunkDamage(f"zstd frame holds more than the {size} bytes the chunk header declares")
+                res = res[:got]
             # a single frame with a checksum was verified by zstd itself (xxhash64 of the output)
             verified = bool(params.has_checksum)
         except zstandard.ZstdError as exc:
@@ -102,18 +122,28 @@ def decompress(ref: ChunkRef, data: bytes, max_bytes: int) -> np.ndarray:
             declared = lz4.frame.get_frame_info(data).get("content_size", 0)
             if declared and declared != size:  # refuse before lz4 allocates what the frame declares
                 raise ChunkDamage(f"lz4 frame declares {declared} bytes, chunk header {size}")
-            out = lz4.frame.decompress(data)
+            res = lz4.frame.decompress(data)
         except (RuntimeError, ValueError) as exc:
             raise ChunkDamage(f"lz4 decompression failed: {exc}") from None
     elif ref.compression == "":
-        out = data
+        res = data
     else:
         raise ChunkDamage(f"unknown chunk compression {ref.compression!r} (expected zstd, lz4 or none)")
-    if len(out) != size:
-        raise ChunkDamage(f"decompressed to {len(out)} bytes, chunk header says {size}")
-    if ref.uncompressed_crc and not verified and zlib.crc32(out) != ref.uncompressed_crc:
+    if len(res) != size:
+        raise ChunkDamage(f"decompressed to {len(res)} bytes, chunk header says {size}")
+    if ref.uncompressed_crc and not verified and zlib.crc32(res) != ref.uncompressed_crc:
         raise ChunkDamage("CRC mismatch of the uncompressed records")
-    return np.frombuffer(out, dtype=np.uint8)
+    return np.frombuffer(res, dtype=np.uint8)
+
+
+def _zstd():
+    """One zstd decompression context per thread, reused from chunk to chunk."""
+    import zstandard
+
+    d = getattr(_TLS, "zstd", None)
+    if d is None:
+        d = _TLS.zstd = zstandard.ZstdDecompressor()
+    return d
 
 
 def parse_message_indexes(block: bytes) -> dict[int, np.ndarray]:
@@ -158,7 +188,7 @@ def gather_records(buf: np.ndarray, offsets: np.ndarray, schema: MessageSchema, 
     if buf.size < rec.itemsize or int(offsets.max()) > buf.size - rec.itemsize:
         raise ChunkDamage("message index points past the end of the chunk")
     first = int(offsets[0])
-    d = np.diff(offsets.astype(np.int64))
+    d = np.diff(offsets).view(np.int64)  # uint64 steps modulo 2**64 read as signed: no int64 copy
     if n == 1 or (int(offsets[-1]) - first == (n - 1) * rec.itemsize and bool((d == rec.itemsize).all())):
         # the channel's records lie back to back: one structured frombuffer, no copy
         out = np.frombuffer(buf, dtype=rec, count=n, offset=first)

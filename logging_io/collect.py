@@ -22,17 +22,22 @@ class SchemaCollector:
     schema : MessageSchema
     capacity : int
         Expected number of rows (from the message indexes); rows beyond it are kept too.
+    t0 : int, optional
+        Time origin [ns]: when given, ``t`` is computed chunk by chunk while the chunk's times
+        are still in the CPU cache (instead of a second pass over all rows in :meth:`frame`).
     """
 
-    def __init__(self, schema: MessageSchema, capacity: int = 0) -> None:
+    def __init__(self, schema: MessageSchema, capacity: int = 0, t0: int | None = None) -> None:
         self.schema = schema
         self.n = 0
+        self.t0 = t0
         self._cols = self._allocate(capacity)
         self._capacity = capacity
         self._extra: list[dict[str, np.ndarray]] = []
 
     def _allocate(self, n: int) -> dict[str, np.ndarray]:
-        cols = {"log_time_ns": np.empty(n, np.int64), "stamp_ns": np.empty(n, np.int64)}
+        cols = {} if self.t0 is None else {"t": np.empty(n, np.float64)}
+        cols.update(log_time_ns=np.empty(n, np.int64), stamp_ns=np.empty(n, np.int64))
         for f in self.schema.fields:
             dt = self.schema.payload_dtype.fields[f.name][0].base
             for c in f.columns:
@@ -50,7 +55,10 @@ class SchemaCollector:
             dst, i0 = self._allocate(k), 0
             self._extra.append(dst)
         sl = slice(i0, i0 + k)
-        dst["log_time_ns"][sl] = recs["log_time"]
+        lt = dst["log_time_ns"][sl]
+        lt[:] = recs["log_time"]
+        if self.t0 is not None:
+            np.multiply(lt - self.t0, 1e-9, out=dst["t"][sl])  # t = (log_time - start) [s]
         st = dst["stamp_ns"][sl]
         np.multiply(recs["sec"], _NS_PER_S, out=st, dtype=np.int64)  # stamp = sec * 1e9 + nanosec
         st += recs["nanosec"]
@@ -77,9 +85,11 @@ class SchemaCollector:
             self._extra = []
         else:
             cols = {c: a[: self.n] for c, a in self._cols.items()}
-        lt = cols["log_time_ns"]
-        t = np.empty(lt.shape[0], np.float64)
-        np.multiply(lt - t0, 1e-9, out=t)  # t = (log_time - start) [s]
+        t = cols.pop("t", None)
+        if t is None or t0 != self.t0:
+            lt = cols["log_time_ns"]
+            t = np.empty(lt.shape[0], np.float64)
+            np.multiply(lt - t0, 1e-9, out=t)  # t = (log_time - start) [s]
         return pd.DataFrame({"t": t, **cols}, copy=False)
 
 

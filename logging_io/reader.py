@@ -131,8 +131,12 @@ def _wanted_counts(plan: FilePlan, channels: _Channels, lo: int, hi: int) -> dic
     for ref in plan.chunks:
         for cid, entries in (ref.message_index or {}).items():
             if isinstance(channels.kind(cid), MessageSchema):
-                t = entries["log_time"]
-                counts[cid] = counts.get(cid, 0) + int(np.count_nonzero((t >= lo) & (t < hi)))
+                if lo <= ref.start_time and ref.end_time < hi:  # the whole chunk is in the window
+                    k = entries.shape[0]
+                else:
+                    t = entries["log_time"]
+                    k = int(np.count_nonzero((t >= lo) & (t < hi)))
+                counts[cid] = counts.get(cid, 0) + k
     return counts
 
 
@@ -152,8 +156,9 @@ def _register(plan: FilePlan, opcode: int, body: memoryview) -> None:
 class _Decoder:
     """Pull the wanted messages out of chunks and loose messages into collectors."""
 
-    def __init__(self, plan: FilePlan, channels: _Channels, lo: int, hi: int, counts: dict[int, int]) -> None:
-        self.plan, self.channels, self.lo, self.hi = plan, channels, lo, hi
+    def __init__(self, plan: FilePlan, channels: _Channels, lo: int, hi: int, counts: dict[int, int],
+                 t0: int | None = None) -> None:
+        self.plan, self.channels, self.lo, self.hi, self.t0 = plan, channels, lo, hi, t0
         self.schema_cols: dict[int, SchemaCollector] = {}
         self.raw_cols: dict[int, RawCollector] = {}
         self.counts = counts
@@ -162,7 +167,7 @@ class _Decoder:
 
     def _schema_collector(self, cid: int, schema: MessageSchema) -> SchemaCollector:
         if cid not in self.schema_cols:
-            self.schema_cols[cid] = SchemaCollector(schema, self.counts.get(cid, 0))
+            self.schema_cols[cid] = SchemaCollector(schema, self.counts.get(cid, 0), self.t0)
         return self.schema_cols[cid]
 
     def _raw(self, cid: int, log_time: int, publish_time: int, sequence: int, data: bytes) -> None:
@@ -322,11 +327,14 @@ def read_log(
         t0 = int(config["start_time_ns"]) if "start_time_ns" in config else (min(starts) if starts else 0)
         lo = 0 if start is None else t0 + int(round(start * 1e9))
         hi = 2**64 if end is None else t0 + int(round(end * 1e9))
-        decoder = _Decoder(plan, channels, lo, hi, _wanted_counts(plan, channels, lo, hi))
+        decoder = _Decoder(plan, channels, lo, hi, _wanted_counts(plan, channels, lo, hi), t0)
 
         losses = list(plan.losses)
         items: list[tuple[int, int, Any]] = [(r.file_offset, 0, r) for r in plan.chunks]
         items += [(off, 1, m) for off, m in plan.loose]
+        # one decompression buffer, reused chunk after chunk (each chunk is copied out before the next)
+        # (at most 16 MiB up front: a larger chunk gets its own buffer once its zstd frame confirms its size)
+        scratch = bytearray(min(max((r.uncompressed_size for r in plan.chunks), default=0), 16 << 20))
         for _, is_msg, item in sorted(items, key=lambda x: x[0]):
             if is_msg:
                 decoder.loose(item)
@@ -338,7 +346,7 @@ def read_log(
                     and not any(channels.kind(c) for c in ref.message_index)):
                 continue  # no wanted channel in this chunk: do not even decompress it
             try:
-                buf = decompress(ref, read_chunk_data(f, ref), max_chunk_bytes)
+                buf = decompress(ref, read_chunk_data(f, ref), max_chunk_bytes, scratch)
                 decoder.chunk(buf, ref)
             except (ChunkDamage, LogSizeError) as exc:
                 if isinstance(exc, LogSizeError) and not salvage:
