@@ -213,14 +213,15 @@ def _check_stabilizer(df: pd.DataFrame, out: list[Finding]) -> None:
     if "counter" in df and len(df) > 1:
         # uint64 differences modulo 2**64 read as int64 are the signed steps (no int64 copy)
         d = np.diff(df["counter"].to_numpy()).view(np.int64)
-        gaps = d > 1
-        if gaps.any():
+        d_min, d_max = int(d.min()), int(d.max())  # a counter stepping by 1 everywhere: no masks
+        gaps = d > 1 if d_max > 1 else None
+        if gaps is not None:
             dropped = int((d[gaps] - 1).sum())
             out.append(Finding("drops", topic, "error",
-                               f"{dropped} samples dropped in {int(gaps.sum())} counter gaps (largest {int(d.max()) - 1})",
+                               f"{dropped} samples dropped in {int(gaps.sum())} counter gaps (largest {d_max - 1})",
                                dropped, _first_t(t[1:], gaps)))
-        bad = d < 1
-        if bad.any():
+        bad = d < 1 if d_min < 1 else None
+        if bad is not None:
             out.append(Finding("counter", topic, "error",
                                f"{int(bad.sum())} counter steps repeat or go backwards", int(bad.sum()),
                                _first_t(t[1:], bad)))
