@@ -147,3 +147,13 @@ def test_transient_periods_drops_exactly_the_periods_whose_transient_exceeds_the
     assert d >= 2 and units[d] < 1.5 and units[d - 1] > 0.5, (d, units[: d + 2])
     # in steady state nothing is dropped
     assert transient_periods([u[: P * N], y_ss + noise], N, lines=lines) == 0
+
+
+def test_settle_s_must_be_a_time_or_auto():
+    from sysid import DofIdentifier
+
+    u = np.random.default_rng(0).standard_normal(5000)
+    with pytest.raises(SysidError, match="settle_s must be a time >= 0"):
+        DofIdentifier(settle_s=-1.0).fit(u, u, FS)
+    with pytest.raises(ValueError, match="'auto'"):
+        DofIdentifier(settle_s="first").fit(u, u, FS)
