@@ -82,3 +82,17 @@ def test_identify_windows_report_the_modes_per_window(ident_log, capsys):
     for r in rows:
         assert abs(r["pair0_zero_f_hz"] / TRUTH.tau.robot_pairs[0].zero_f_hz - 1) < 0.01
         assert abs(r["platform_f_hz"] / TRUTH.tau.platform.f_hz - 1) < 1e-3
+
+
+def test_identify_settle_auto_keeps_steady_periods_and_meets_the_targets(ident_log, capsys):
+    """``--settle auto`` (the synthetic log starts in periodic steady state): platform f within 0.1 %
+    and damping within 10 % of the truth, like the default; a bad value is a one-line usage error."""
+    assert main(["identify", str(ident_log), "--settle", "auto", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for dof in ("tau", "phi"):
+        true = TRUTH.dof(dof).platform
+        assert out[dof]["platform"]["f_hz"] == pytest.approx(true.f_hz, rel=1e-3)
+        assert out[dof]["platform"]["zeta"] == pytest.approx(true.zeta, rel=0.10)
+    with pytest.raises(SystemExit):
+        main(["identify", str(ident_log), "--settle", "soon"])
+    assert "expected seconds >= 0 or 'auto'" in capsys.readouterr().err

@@ -23,8 +23,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         choices=["auto", "periodic", "H1", "H2", "Hv", "two-stage", "indirect"],
                         help="FRF estimator (auto: periodic for multisine/PRBS, two-stage in closed loop, else H1)")
     parser.add_argument("--current", default="i_des", choices=["i_des", "i_meas"], help="current used as input")
+    parser.add_argument("--settle", type=_settle, default=5.0, metavar="S|auto",
+                        help="seconds of leading data dropped as transient (default 5); 'auto' drops only the "
+                        "leading excitation periods that still carry a transient")
     parser.add_argument("--window", type=float, default=None, metavar="S",
                         help="also identify in consecutive windows of S seconds and report how the modes move")
+
+
+def _settle(text: str) -> float | str:
+    """``--settle``: a non-negative number of seconds or ``auto``."""
+    if text == "auto":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0 or 'auto'; found {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0 or 'auto'; found {text!r}")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from sysid.plant_id import identify_log, summary
 
     params = dict(band_hz=tuple(args.band), max_pairs=args.max_pairs, n_pairs=args.pairs, estimator=args.estimator,
-                  current=args.current)
+                  current=args.current, settle_s=args.settle)
     results = []
     for path in args.logs:
         progress(f"identify: reading {path}")
