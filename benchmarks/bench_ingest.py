@@ -11,7 +11,8 @@ and both are checked to return identical values (and read_log the values written
 a realistic stabilizing run (quantized signals, zero setpoints) and an incompressible one
 (random float64 everywhere). Prints rows/s, MB/s (file bytes), peak traced memory of read_log
 against the size of the decoded arrays, and the ratios against the targets (>= 5 M rows/s,
->= 30x, peak <= 2x decoded). Usage: ``python benchmarks/bench_ingest.py
+>= 30x, peak <= 2x decoded). Also timed alone, to show where read_log's time goes: zstd
+decompression of the chunks, allocating and filling arrays of the output's size, and the checks. Usage: ``python benchmarks/bench_ingest.py
 [--minutes 10] [--repeat 3]``.
 """
 
@@ -110,6 +111,14 @@ def _decompress_only(path: Path) -> int:
     return total
 
 
+def _write_columns(df) -> None:
+    """Allocate and fill arrays of the decoded frame's dtypes and sizes: what producing the
+    output costs any reader (page faults of fresh memory and the writes), nothing else."""
+    for c in df.columns:
+        a = df[c].to_numpy()
+        np.empty_like(a).fill(0)
+
+
 def _best(fn, repeat: int):
     best, out = float("inf"), None
     for _ in range(repeat):
@@ -145,9 +154,17 @@ def main(argv=None) -> int:
             df = _read_toolkit(path)
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
+            from logging_io.checks import run_checks
+
+            t_checks, _ = _best(lambda: run_checks({"/esu/stabilizer": df}, {"fs_hz": 5000.0}), args.repeat)
+            t_cols, _ = _best(lambda: _write_columns(df), args.repeat)
             t_floor, _ = _best(lambda: _decompress_only(path), args.repeat)
             print(f"  zstd decompression alone     : {t_floor:7.3f} s  {n / t_floor / 1e6:7.2f} M rows/s  "
                   f"(the floor for any reader; read_log takes {t_ours / t_floor:.2f} x that)")
+            print(f"  writing the decoded columns  : {t_cols:7.3f} s  (fresh arrays of the output's size, filled once)")
+            print(f"  checks alone (run_checks)    : {t_checks:7.3f} s  (on the decoded frame)")
+            rest = t_ours - t_floor - t_cols - t_checks
+            print(f"  read_log - the three above   : {rest:7.3f} s  (index handling, header checks, strided copies, t)")
             results[kind] = (t_ours, n, size, peak, decoded)
             print(f"  read_log (vectorised)        : {t_ours:7.3f} s  {n / t_ours / 1e6:7.2f} M rows/s  "
                   f"{size / t_ours / 1e6:8.1f} MB/s   peak {peak / 1e6:.1f} MB = {peak / decoded:.2f} x decoded "
