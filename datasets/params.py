@@ -21,10 +21,16 @@ from datasets.errors import DatasetError
 
 __all__ = ["SCHEMA_VERSION", "TruthParams", "RigConfig", "PARAM_RANGES"]
 
-SCHEMA_VERSION = "1.0"
+#: nominal gear damping coefficients beta_j [s] of shoulder, elbow, wrist-1 (``D_j = beta_j K_j``):
+#: chosen to minimise the damping of modes 2 and 3 with mode 1 kept >= 2 % over x = 0.5-1.0 m; the
+#: wrist's beta is 0 because its mode is already damped ~2-3 % by the motor loop and the other joints
+JOINT_DAMPING_S: tuple[float, float, float] = (4.05e-4, 4.6e-4, 0.0)
 
-#: name -> (nominal, low, high, kind, note). ``kind`` is ``"abs"`` (drawn in ``[low, high]``) or
-#: ``"scale"`` (nominal times a factor drawn in ``[low, high]``); vectors draw each element.
+SCHEMA_VERSION = "1.1"  # 1.1: joint_damping_s per joint (1.0 files hold one scalar; read as all three)
+
+#: name -> (nominal, low, high, kind, note). ``kind`` is ``"abs"`` (drawn in ``[low, high]``),
+#: ``"scale"`` (nominal times a factor drawn in ``[low, high]``; vectors draw each element) or
+#: ``"common_scale"`` (a vector times ONE factor drawn in ``[low, high]``).
 PARAM_RANGES: dict[str, tuple[Any, float, float, str, str]] = {
     "platform_mass_kg": (0.2, 0.196, 0.204, "abs", "paper: 0.2 kg stabilized mass (+-2 %)"),
     "platform_inertia_kg_m2": (2.0e-4, 1.9e-4, 2.1e-4, "abs", "chosen, as sysid.PlantModel.nominal() (+-5 %)"),
@@ -33,7 +39,10 @@ PARAM_RANGES: dict[str, tuple[Any, float, float, str, str]] = {
     "platform_zeta_tau": (0.005, 0.005, 0.02, "abs", "DESIGN.md: very low, 0.005-0.02"),
     "platform_zeta_phi": (0.005, 0.005, 0.02, "abs", "DESIGN.md: very low, 0.005-0.02"),
     "joint_stiffness_nm_per_rad": ((1.1e5, 3.4e4, 1.3e4), 0.85, 1.15, "scale", "scale per joint; tuned for ~14 Hz at pose b"),
-    "joint_damping_s": (4.5e-4, 0.8, 1.2, "scale", "stiffness-proportional gear damping D = beta K (scale)"),
+    "joint_damping_s": (JOINT_DAMPING_S, 0.8, 1.2, "common_scale",
+                        "gear damping D_j = beta_j K_j (one scale for all joints); fitted on x = 0.5-1.0 m: "
+                        "mode 1 zeta 2.0-2.3 %, modes 2/3 3.6-3.8 / 3.2-3.7 % (2-3 % for all three is out of "
+                        "reach of per-joint dampers: modes 1 and 2 share shoulder and elbow at full reach)"),
     "force_constant_n_per_a": ((10.0, 10.0), 9.5, 10.5, "abs", "chosen ~10 N/A per actuator"),
     "current_time_constant_s": (8.0e-5, 0.8, 1.2, "scale", "10 kHz PI drive ~ first-order lag, ~2 kHz bandwidth (scale)"),
     "sensor_white_noise_m": (2.0e-6, 0.8, 1.2, "scale", "white part, ~10 um peak total (scale)"),
@@ -65,8 +74,9 @@ class TruthParams:
         Their damping ratios [-].
     joint_stiffness_nm_per_rad : tuple of 3 float
         Gear stiffness of shoulder, elbow, wrist-1 [N m/rad].
-    joint_damping_s : float
-        Stiffness-proportional gear damping ``D_j = beta K_j`` [s].
+    joint_damping_s : tuple of 3 float
+        Gear damping coefficients ``beta_j`` of shoulder, elbow, wrist-1: ``D_j = beta_j K_j`` [s].
+        A single number (schema 1.0 files) is accepted and used for all three joints.
     force_constant_n_per_a : tuple of 2 float
         Actuator force constants left/right [N/A].
     current_time_constant_s : float
@@ -84,7 +94,7 @@ class TruthParams:
     platform_zeta_tau: float = 0.005
     platform_zeta_phi: float = 0.005
     joint_stiffness_nm_per_rad: tuple[float, float, float] = (1.1e5, 3.4e4, 1.3e4)
-    joint_damping_s: float = 4.5e-4
+    joint_damping_s: tuple[float, float, float] = JOINT_DAMPING_S
     force_constant_n_per_a: tuple[float, float] = (10.0, 10.0)
     current_time_constant_s: float = 8.0e-5
     sensor_white_noise_m: float = 2.0e-6
@@ -93,6 +103,10 @@ class TruthParams:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joint_stiffness_nm_per_rad", _vec(self.joint_stiffness_nm_per_rad, 3, "joint_stiffness_nm_per_rad"))
+        beta = self.joint_damping_s
+        if isinstance(beta, (int, float)) and not isinstance(beta, bool):
+            beta = (beta,) * 3  # schema 1.0: one coefficient for every joint
+        object.__setattr__(self, "joint_damping_s", _vec(beta, 3, "joint_damping_s"))
         object.__setattr__(self, "force_constant_n_per_a", _vec(self.force_constant_n_per_a, 2, "force_constant_n_per_a"))
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
@@ -116,7 +130,8 @@ class TruthParams:
         """Draw every parameter uniformly from its range in :data:`PARAM_RANGES`.
 
         ``"abs"`` entries are drawn in ``[low, high]``; ``"scale"`` entries are the nominal value
-        times a factor drawn in ``[low, high]``. The order of draws is the order of the table, so
+        times a factor drawn in ``[low, high]`` (per element); ``"common_scale"`` vectors are the
+        nominal times one factor. The order of draws is the order of the table, so
         a seed always gives the same parameters.
         """
         if not isinstance(rng, np.random.Generator):
@@ -125,7 +140,11 @@ class TruthParams:
         values: dict[str, Any] = {}
         for name, (nom, lo, hi, kind, _note) in PARAM_RANGES.items():
             noms = nom if isinstance(nom, tuple) else (nom,)
-            drawn = tuple(float(rng.uniform(lo, hi)) * (n if kind == "scale" else 1.0) for n in noms)
+            if kind == "common_scale":
+                scale = float(rng.uniform(lo, hi))
+                drawn = tuple(scale * n for n in noms)
+            else:
+                drawn = tuple(float(rng.uniform(lo, hi)) * (n if kind == "scale" else 1.0) for n in noms)
             values[name] = drawn if isinstance(nom, tuple) else drawn[0]
         return cls(**values)
 

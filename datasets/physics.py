@@ -67,7 +67,7 @@ def pack_params(truth: TruthParams, rig: RigConfig, *, blocked: bool = False) ->
     p[P.STROKE], p[P.KSTOP], p[P.CSTOP] = rig.stroke_m, rig.stop_stiffness_n_per_m, rig.stop_damping_n_s_per_m
     Kj = np.asarray(truth.joint_stiffness_nm_per_rad)
     p[P.K:P.K + 3] = Kj
-    p[P.D:P.D + 3] = truth.joint_damping_s * Kj
+    p[P.D:P.D + 3] = np.asarray(truth.joint_damping_s) * Kj  # D_j = beta_j K_j
     p[P.B:P.B + 3] = R.MOTOR_INERTIA_KG_M2
     kp, kd = motor_gains(rig)
     p[P.KP:P.KP + 3], p[P.KD:P.KD + 3] = kp, kd

@@ -22,7 +22,12 @@ def test_truth_draw_is_deterministic_within_ranges_and_round_trips():
     for name, (nom, lo, hi, kind, _) in PARAM_RANGES.items():
         vals = np.atleast_1d(getattr(a, name))
         noms = np.atleast_1d(nom)
-        if kind == "scale":
+        if kind == "common_scale":  # one factor for the whole vector (zeros stay zero)
+            nz = noms > 0
+            assert np.all(vals[~nz] == 0), name
+            vals = vals[nz] / noms[nz]
+            assert np.ptp(vals) < 1e-12 * vals[0], name
+        elif kind == "scale":
             vals = vals / noms
         assert np.all((vals >= lo) & (vals <= hi)), name
     assert TruthParams.from_dict(a.to_dict()) == a
@@ -30,6 +35,18 @@ def test_truth_draw_is_deterministic_within_ranges_and_round_trips():
     # consistent with sysid.PlantModel.nominal(): 0.2 kg and 2e-4 kg m^2 at 22 Hz
     assert nominal.platform_mass_kg == 0.2 and nominal.platform_inertia_kg_m2 == 2e-4
     assert nominal.k_tau_n_per_m == pytest.approx(0.2 * (2 * math.pi * 22) ** 2)
+
+
+def test_truth_schema_1_0_scalar_joint_damping_is_read_for_every_joint():
+    old = {**TruthParams.nominal().to_dict(), "schema_version": "1.0", "joint_damping_s": 4.5e-4}
+    t = TruthParams.from_dict(old)
+    assert t.joint_damping_s == (4.5e-4, 4.5e-4, 4.5e-4)
+    assert TruthParams.nominal().to_dict()["schema_version"] == "1.1"
+    assert TruthParams.nominal().to_dict()["joint_damping_s"] == list(TruthParams.nominal().joint_damping_s)
+    with pytest.raises(DatasetError, match="joint_damping_s needs 3 values"):
+        TruthParams(joint_damping_s=(1e-4, 1e-4))
+    with pytest.raises(DatasetError, match="joint_damping_s"):
+        TruthParams(joint_damping_s=(1e-4, -1e-4, 0.0))
 
 
 def test_bad_parameters_raise_clear_errors():

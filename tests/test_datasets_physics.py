@@ -135,7 +135,7 @@ def test_tool_drop_grows_from_retracted_to_stretched():
     assert 3e-4 < drop[-1] < 2e-3  # hundreds of um to about a millimetre (paper Fig. 5: ~1 mm)
 
 
-@pytest.mark.parametrize("blocked, mode_index", [(True, 0), (False, None)])
+@pytest.mark.parametrize("blocked, mode_index", [(True, 0), (True, 1), (False, None)])
 def test_linearized_mode_matches_nonlinear_free_vibration(blocked, mode_index):
     """Start the nonlinear model on one eigenvector; fit a damped sine to the tool motion."""
     p = ph.pack_params(TRUTH, RIG, blocked=blocked)
@@ -188,6 +188,44 @@ def test_robot_modes_over_the_workspace():
             assert m.f_hz[1] < 40.0 and m.f_hz[2] < 120.0  # three robot modes below ~100 Hz
     assert 9.0 < min(f1.values()) and max(f1.values()) < 21.0
     assert f1["a"] > f1["b"] > f1["c"]  # softer as the arm stretches out
+
+
+def _first_three_modes(pose) -> "ph.Modes":
+    p = ph.pack_params(TRUTH, RIG, blocked=True)
+    m = ph.modes(ph.linearize(ph.equilibrium(pose_q(pose), p), p, RIG.force_constant_n_per_a).A)
+    return ph.Modes(m.f_hz[:3], m.zeta[:3])
+
+
+def test_gear_damping_is_per_joint_and_stiffness_proportional():
+    p = ph.pack_params(TRUTH, RIG)
+    beta = np.asarray(TRUTH.joint_damping_s)
+    np.testing.assert_allclose(p[K.P_.D:K.P_.D + 3], beta * np.asarray(TRUTH.joint_stiffness_nm_per_rad), rtol=1e-15)
+    # a uniform scale of every beta_j scales the gear part of each modal damping: the modal damping
+    # minus its part from the motor loop (beta = 0) doubles when beta doubles (light damping, ~linear)
+    z0 = ph.modes_at_pose("b", TruthParams(joint_damping_s=(0.0, 0.0, 0.0))).zeta[:3]
+    z1 = ph.modes_at_pose("b", TRUTH).zeta[:3]
+    z2 = ph.modes_at_pose("b", TruthParams(joint_damping_s=tuple(2 * beta))).zeta[:3]
+    np.testing.assert_allclose(z2 - z0, 2 * (z1 - z0), rtol=0.03)
+
+
+@pytest.mark.parametrize("pose", ["a", "b", "c"])
+def test_first_mode_damped_2_to_3_percent_and_modes_2_3_below_4_percent(pose):
+    """Issue 4: modal damping 2-3 %. Reached for mode 1; modes 2 and 3 reach 3.2-3.8 % (see below)."""
+    m = _first_three_modes(pose)
+    assert 0.02 <= m.zeta[0] <= 0.03
+    # per-joint dampers cannot do better: at x = 1.0 m modes 1 and 2 share shoulder and elbow about
+    # equally, so zeta_2 / zeta_1 ~ f_2 / f_1 ~ 2.1 there (a minimax fit of the three beta_j over
+    # x = 0.5-1.0 m leaves 0.8 points off 2.5 % at best); these bounds are what the nominal betas reach
+    assert 0.03 < m.zeta[1] < 0.039
+    assert 0.03 < m.zeta[2] < 0.037
+
+
+@pytest.mark.xfail(strict=True, reason="per-joint gear dampers cannot put modes 2 and 3 inside 2-3 % "
+                                        "(mode coupling at full reach); nominal 3.6-3.8 % and 3.2-3.7 %")
+@pytest.mark.parametrize("pose", ["a", "c"])
+def test_modes_2_and_3_damped_2_to_3_percent(pose):
+    m = _first_three_modes(pose)
+    assert np.all((m.zeta >= 0.02) & (m.zeta <= 0.03))
 
 
 def test_truth_plant_model_matches_full_linear_model_and_closed_forms():
