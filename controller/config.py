@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from controller.errors import ConfigError
+from esu.jsonio import check_major_version, loads_object
 
 __all__ = ["SCHEMA_VERSION", "DofControllerParams", "ControllerConfig"]
 
@@ -212,12 +213,8 @@ class ControllerConfig:
         """Inverse of :meth:`to_dict`; refuses another schema major version and unknown fields."""
         if not isinstance(d, Mapping):
             raise ConfigError(f"controller config must be a JSON object; found {type(d).__name__}")
-        version = str(d.get("schema_version", ""))
-        if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
-            raise ConfigError(
-                f"controller config schema_version {SCHEMA_VERSION.split('.')[0]}.x expected; found "
-                f"{version or 'none'}. Re-create it with this toolkit version (esu tune)."
-            )
+        check_major_version(d, SCHEMA_VERSION, "controller config", ConfigError,
+                            "Re-create it with this toolkit version (esu tune).")
         body = {k: v for k, v in d.items() if k not in ("schema", "schema_version")}
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(body) - names)
@@ -237,8 +234,4 @@ class ControllerConfig:
     @classmethod
     def from_json(cls, text: str) -> "ControllerConfig":
         """Parse JSON text written by :meth:`to_json`."""
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ConfigError(f"controller file is not valid JSON: {exc}") from exc
-        return cls.from_dict(d)
+        return cls.from_dict(loads_object(text, "controller", ConfigError, "ControllerConfig.to_json"))

@@ -7,6 +7,7 @@ from typing import Callable, TypeVar
 
 from controller.config import ControllerConfig
 from controller.errors import ControllerFileError
+from esu.jsonio import read_text_file
 from sysid.model import PlantModel
 
 __all__ = ["load_plant", "load_controller", "write_text"]
@@ -15,14 +16,7 @@ T = TypeVar("T")
 
 
 def _read(path: str | Path, parse: Callable[[str], T], what: str) -> T:
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ControllerFileError(
-            f"cannot read the {what} file {p}: {exc.strerror or exc}; expected a JSON file written by the toolkit"
-        ) from exc
-    return parse(text)
+    return parse(read_text_file(path, what, ControllerFileError))
 
 
 def load_plant(path: str | Path) -> PlantModel:

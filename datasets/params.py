@@ -18,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from datasets.errors import DatasetError
+from esu.jsonio import check_major_version
 
 __all__ = ["SCHEMA_VERSION", "TruthParams", "RigConfig", "PARAM_RANGES"]
 
@@ -180,10 +181,7 @@ class TruthParams:
 
 
 def _check_version(d: Mapping[str, Any], what: str) -> None:
-    version = str(d.get("schema_version", ""))
-    if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
-        raise DatasetError(f"{what} schema_version {SCHEMA_VERSION.split('.')[0]}.x expected; found "
-                           f"{version or 'none'}. Regenerate the file with this toolkit version.")
+    check_major_version(d, SCHEMA_VERSION, what, DatasetError, "Regenerate the file with this toolkit version.")
 
 
 @dataclass(frozen=True)

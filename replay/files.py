@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any, Callable, TypeVar
 
 from replay.errors import ReplayFileError
+from esu.jsonio import read_text_file
 
 __all__ = ["read_json_file", "load_model", "load_controller", "load_spec", "load_sensor"]
 
@@ -14,13 +15,7 @@ T = TypeVar("T")
 
 def read_json_file(path: str | Path, parse: Callable[[str], T], what: str) -> T:
     """Read ``path`` and parse it with ``parse`` (a ``from_json``); says what was expected if absent."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ReplayFileError(f"cannot read the {what} file {p}: {exc.strerror or exc}; expected a JSON file "
-                              f"written by the toolkit") from exc
-    return parse(text)
+    return parse(read_text_file(path, what, ReplayFileError))
 
 
 def load_model(path: str | Path) -> Any:

@@ -26,6 +26,7 @@ import scipy.linalg
 import scipy.signal
 
 from replay.errors import ReplayDataError, ReplayInputError
+from esu.jsonio import check_major_version, loads_object
 
 __all__ = ["SENSOR_SCHEMA_VERSION", "NoiseDraw", "SensorModel", "ar_fit", "estimate_quantization", "noise_floor_std",
            "fit_slow_component"]
@@ -195,11 +196,7 @@ class SensorModel:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "SensorModel":
-        version = str(d.get("schema_version", ""))
-        if version.split(".")[0] != SENSOR_SCHEMA_VERSION.split(".")[0]:
-            raise ReplayInputError(
-                f"sensor model schema_version {SENSOR_SCHEMA_VERSION} expected; found {version or 'none'}"
-            )
+        check_major_version(d, SENSOR_SCHEMA_VERSION, "sensor model", ReplayInputError)
         keys = ("noise_std_m", "noise_ar", "quantization_m", "delay_samples", "source", "coloured_std_m",
                 "coloured_corner_hz")
         unknown = set(d) - set(keys) - {"schema", "schema_version"}
@@ -209,13 +206,7 @@ class SensorModel:
 
     @classmethod
     def from_json(cls, text: str) -> "SensorModel":
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ReplayInputError(f"sensor model file is not valid JSON: {exc}") from exc
-        if not isinstance(d, dict):
-            raise ReplayInputError("sensor model JSON must be an object (SensorModel.to_json)")
-        return cls.from_dict(d)
+        return cls.from_dict(loads_object(text, "sensor model", ReplayInputError, "SensorModel.to_json"))
 
 
 def ar_fit(x: np.ndarray, order: int = 2) -> tuple[tuple[float, ...], float]:

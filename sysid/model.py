@@ -27,6 +27,7 @@ import numpy as np
 import scipy.linalg
 
 from sysid.errors import ModelError
+from esu.jsonio import check_major_version, loads_object
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -383,12 +384,8 @@ class PlantModel:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "PlantModel":
         """Inverse of :meth:`to_dict`; refuses another schema major version."""
-        version = str(d.get("schema_version", ""))
-        if version.split(".")[0] != SCHEMA_VERSION.split(".")[0]:
-            raise ModelError(
-                f"plant model schema_version {SCHEMA_VERSION.split('.')[0]}.x expected; found "
-                f"{version or 'none'}. Re-create the model with this toolkit version (esu identify)."
-            )
+        check_major_version(d, SCHEMA_VERSION, "plant model", ModelError,
+                            "Re-create the model with this toolkit version (esu identify).")
 
         def num(v: Any) -> float:
             return NAN if v is None else float(v)
@@ -421,13 +418,7 @@ class PlantModel:
     @classmethod
     def from_json(cls, text: str) -> "PlantModel":
         """Parse JSON text written by :meth:`to_json`."""
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ModelError(f"plant model file is not valid JSON: {exc}") from exc
-        if not isinstance(d, dict):
-            raise ModelError("plant model JSON must be an object with keys 'tau' and 'phi'")
-        return cls.from_dict(d)
+        return cls.from_dict(loads_object(text, "plant model", ModelError, "with keys 'tau' and 'phi'"))
 
     # -- reference plant ----------------------------------------------------------------
     @classmethod
