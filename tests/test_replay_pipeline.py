@@ -17,7 +17,7 @@ SEED = 7
 def sim_logs(tmp_path_factory) -> dict[str, Path]:
     """Identification, reference and stabilized simulator runs: the shipped datasets when present,
     else simulated here (same seed, so the same truth parameters)."""
-    datasets = pytest.importorskip("datasets")
+    import datasets
     names = ("ident_open_pose_b", "horizontal_1mps_reference", "horizontal_1mps_stabilized")
     try:
         paths = {n: Path(datasets.path(n)) for n in names}
@@ -114,17 +114,15 @@ def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
     0.03 m/s is the tight case (+14 % sensed RMS with seed 0): its quiet interval is short
     (0.05-0.43 s) and the slow sensor-noise corner comes out at 7.6 Hz instead of the simulator's 5 Hz.
     """
-    datasets = pytest.importorskip("datasets")
+    import datasets
     from controller.config import ControllerConfig
     from replay.disturbance import disturbance_from_log
     from replay.predict import predict
     from replay.validation import tolerance_um, validate_prediction
     from sysid.model import PlantModel
 
-    try:
-        ref, stab = datasets.load(f"{pair}_reference"), datasets.load(f"{pair}_stabilized")
-    except Exception as exc:  # noqa: BLE001
-        pytest.skip(f"shipped dataset {pair} not available: {exc}")
+    # the datasets ship with the repository: a load failure is a defect, never a skip
+    ref, stab = datasets.load(f"{pair}_reference"), datasets.load(f"{pair}_stabilized")
     model = PlantModel.from_dict(stab.truth["plant_model"])
     dist = disturbance_from_log(ref, model, source=pair)
     p = predict(dist, model, ControllerConfig.from_dict(stab.config["controller"]))
