@@ -8,6 +8,7 @@
 """
 
 from datasets.errors import DatasetError, SimulationError, UnknownDatasetError
+from datasets.kinematics import WORKSPACE, Workspace
 from datasets.physics import LinearModel, Modes, linear_model_at, modes_at_pose
 from datasets.params import PARAM_RANGES, RigConfig, TruthParams
 from datasets.registry import DatasetInfo, info, load, path
@@ -31,6 +32,8 @@ __all__ = [
     "Trajectory",
     "TruthParams",
     "UnknownDatasetError",
+    "WORKSPACE",
+    "Workspace",
     "get_scenario",
     "info",
     "linear_model_at",

@@ -11,15 +11,21 @@ away from the surface) and its rotation ``psi`` [rad] relative to the flange. Mo
 Equations (Spong's flexible-joint model plus the unit as a prismatic + revolute pair)::
 
     M(q) qddot + h(q, qdot) = Q                 h = sum_b m_b Jv_b^T (Jvdot_b qdot + g e_y)
-    Q_j   = K_j (theta_j - q_j) + D_j (thetadot_j - qdot_j) + tau_gear_j + (J_elbow^T F_push)_j
+    Q_j   = tau_s_j + tau_gear_j + (J_elbow^T F_push)_j
+    tau_s = K (theta - q) + (alpha M_rr(q) + diag(D_j)) (thetadot - qdot)     (gear spring + Rayleigh damper)
     Q_s   = F0 - k_s s - c_s sdot + F_l + F_r + stops          (F0 = m g: spring preload)
     Q_psi = -k_psi psi - c_psi psidot + r_a (F_l - F_r) + r_a (stop_l - stop_r)
     B_j thetaddot_j = Kp_j (thd_j - theta_j) + Kd_j (thdotd_j - thetadot_j) + tau_ff_j
-                      - K_j (theta_j - q_j) - D_j (thetadot_j - qdot_j) - tau_gear_j
+                      - tau_s_j - tau_gear_j
     T_c i_meas' = clip(i_des, +-i_max) - i_meas,    F = clip(k_f i_meas, +-F_peak)
 
 The actuator forces act between housing and platform, so their reactions on the robot come out
-of the Lagrangian through the relative coordinates. With ``blocked`` the springs are blocked:
+of the Lagrangian through the relative coordinates. The joint damper acts only on the deflection rates ``thetadot - qdot`` (motor vs link side): it
+dissipates ``(thetadot - qdot)^T (alpha M_rr + D) (thetadot - qdot) >= 0`` (``M_rr``, the robot
+block of ``M``, is positive definite), is zero for rigid motion and its reaction acts on the motors.
+``alpha M_rr`` is the mass-proportional half of classical Rayleigh damping of the joint
+flexibility (modal ``zeta ~ alpha / (2 omega)``), ``D_j = beta_j K_j`` the stiffness-proportional
+half (``zeta ~ beta omega / 2``). With ``blocked`` the springs are blocked:
 ``s`` and ``psi`` stay fixed and only the robot block of ``M`` is solved.
 
 Integration: classical Runge-Kutta 4 at ``fs * substeps`` (20 kHz by default). At that step the
@@ -81,6 +87,7 @@ _FPEAK = 46
 _IMAX = 47
 _BLOCKED = 48
 _SURF = 49   # surface height [m] (only offsets matter)
+_ALPHA = 50  # mass-proportional joint damping alpha [1/s]
 
 
 class P_:
@@ -125,9 +132,10 @@ class P_:
     IMAX = _IMAX
     BLOCKED = _BLOCKED
     SURF = _SURF
+    ALPHA = _ALPHA
 
 
-NP = 50
+NP = 51
 
 
 @njit(cache=True)
@@ -246,8 +254,13 @@ def accel(x, u, p, dx):
     h = np.zeros(5)
     bias_and_mass(q, v, p, M, h)
     Q = np.zeros(5)
+    alpha = p[_ALPHA]
     for j in range(3):
-        ts = p[_K + j] * (th[j] - q[j]) + p[_D + j] * (thd[j] - v[j]) + u[9 + j]
+        # tau_s_j = K_j delta_j + D_j deltadot_j + alpha sum_k M_jk deltadot_k   (delta = theta - q)
+        ray = 0.0
+        for k in range(3):
+            ray += M[j, k] * (thd[k] - v[k])
+        ts = p[_K + j] * (th[j] - q[j]) + p[_D + j] * (thd[j] - v[j]) + alpha * ray + u[9 + j]
         Q[j] = ts
         tm = p[_KP + j] * (u[j] - th[j]) + p[_KD + j] * (u[3 + j] - thd[j]) + u[6 + j]
         dx[13 + j] = (tm - ts) / p[_B + j]

@@ -7,13 +7,14 @@ direction), ``Y`` vertical (up). The tool always points down: ``a3 = q1 + q2 + q
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from datasets.errors import DatasetError
 from datasets.robot import L_FORE_M, L_UPPER_M
 
-__all__ = ["ik_wrist", "wrist_jacobian", "POSES", "PATH_X_M", "PATH_Y_M", "pose_q"]
+__all__ = ["ik_wrist", "wrist_jacobian", "POSES", "PATH_X_M", "PATH_Y_M", "pose_q", "Workspace", "WORKSPACE"]
 
 #: the horizontal test path of the wrist-1 point: retracted -> stretched out, at shoulder height [m]
 PATH_X_M = (0.50, 1.00)
@@ -21,6 +22,42 @@ PATH_Y_M = 0.0
 
 #: named robot poses (wrist-1 ``X`` [m] on the path); ``b`` is the test pose (first mode ~14 Hz)
 POSES: dict[str, float] = {"a": 0.55, "b": 0.78, "c": 1.00}
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The region over which the robot's modes are specified (tool pointing down, elbow up).
+
+    Attributes
+    ----------
+    reach_m : (float, float)
+        Distance of the wrist-1 point from the shoulder axis [m] (the arm reaches 1.184 m;
+        1.05 m keeps the elbow 30 deg off the stretched singularity).
+    height_m : (float, float)
+        Height of the wrist-1 point relative to the shoulder [m].
+    payload_kg : (float, float)
+        Extra payload at the flange besides the unit [kg] (:attr:`RigConfig.payload_kg`; UR10: up to 10 kg).
+    """
+
+    reach_m: tuple[float, float] = (0.35, 1.05)
+    height_m: tuple[float, float] = (-0.3, 0.4)
+    payload_kg: tuple[float, float] = (0.0, 5.0)
+
+    def grid(self, n_reach: int = 5, n_height: int = 3) -> np.ndarray:
+        """Joint angles (n, 3) [rad] on a reach x height grid (points outside the reach annulus dropped).
+
+        Reaches and heights are evenly spaced including the ends; a height beyond a reach (the wrist
+        cannot be higher than its distance from the shoulder) is left out.
+        """
+        pts = [(math.sqrt(r * r - y * y), y)
+               for r in np.linspace(*self.reach_m, n_reach) for y in np.linspace(*self.height_m, n_height)
+               if abs(y) < r]
+        x, y = np.array(pts).T
+        return ik_wrist(x, y)
+
+
+#: the documented workspace (first robot mode 8.7-21.6 Hz over it with the nominal rig)
+WORKSPACE = Workspace()
 
 
 def ik_wrist(x: np.ndarray, y: np.ndarray | float = PATH_Y_M) -> np.ndarray:

@@ -20,14 +20,29 @@ import numpy as np
 from datasets.errors import DatasetError
 from esu.jsonio import check_major_version
 
-__all__ = ["SCHEMA_VERSION", "TruthParams", "RigConfig", "PARAM_RANGES"]
+__all__ = ["SCHEMA_VERSION", "TruthParams", "RigConfig", "PARAM_RANGES", "JOINT_STIFFNESS_NM_PER_RAD",
+           "JOINT_DAMPING_S", "JOINT_DAMPING_ALPHA_PER_S"]
 
-#: nominal gear damping coefficients beta_j [s] of shoulder, elbow, wrist-1 (``D_j = beta_j K_j``):
-#: chosen to minimise the damping of modes 2 and 3 with mode 1 kept >= 2 % over x = 0.5-1.0 m; the
-#: wrist's beta is 0 because its mode is already damped ~2-3 % by the motor loop and the other joints
-JOINT_DAMPING_S: tuple[float, float, float] = (4.05e-4, 4.6e-4, 0.0)
+#: nominal joint (gear + lumped link/bearing) stiffnesses of shoulder, elbow, wrist-1 [N m/rad]. Shoulder and
+#: elbow set the first mode: ~14 Hz at pose b and 8.7-21.6 Hz over :data:`datasets.kinematics.WORKSPACE`. The
+#: elbow must be stiff enough that its own mode (forearm + wrist about the elbow: an inertia that hardly changes
+#: with the pose) lies above ~22 Hz; with 3.4e4 it capped the first mode at 16-18 Hz at retracted poses. The
+#: shoulder's value also lumps the bending of the 0.61 m upper-arm tube, hence not stiffer than the elbow.
+JOINT_STIFFNESS_NM_PER_RAD: tuple[float, float, float] = (6.85e4, 7.0e4, 1.3e4)
 
-SCHEMA_VERSION = "1.1"  # 1.1: joint_damping_s per joint (1.0 files hold one scalar; read as all three)
+#: Rayleigh damping of the joint flexibility, ``tau_d = (alpha M_rr(q) + diag(beta_j K_j)) (thetadot - qdot)``:
+#: modal ``zeta_i ~ alpha / (2 omega_i) + beta omega_i / 2`` plus the motor loop's share (which grows with
+#: frequency too: ~2.4 % of the ~90 Hz wrist mode), flat over 9-110 Hz. Fitted (minimax, LP on the linearized
+#: modes) with the critically damped motor loop: modes 1-3 2.05-2.91 % on x = 0.5-1.0 m (unit blocked and
+#: free), 2.04-2.97 % over the workspace with 0-5 kg payload. Per-joint betas alone cannot do it (modes 1 and 2
+#: share shoulder and elbow at full reach, zeta_2 / zeta_1 ~ f_2 / f_1).
+JOINT_DAMPING_ALPHA_PER_S: float = 3.12
+#: stiffness-proportional part ``beta_j`` [s] per joint (``D_j = beta_j K_j``)
+JOINT_DAMPING_S: tuple[float, float, float] = (3.8e-5, 1.9e-5, 2.1e-5)
+
+# 1.2: joint_damping_alpha_per_s (absent in 1.0/1.1 files: read as 0, what they were simulated with)
+# 1.1: joint_damping_s per joint (1.0 files hold one scalar; read as all three)
+SCHEMA_VERSION = "1.2"
 
 #: name -> (nominal, low, high, kind, note). ``kind`` is ``"abs"`` (drawn in ``[low, high]``),
 #: ``"scale"`` (nominal times a factor drawn in ``[low, high]``; vectors draw each element) or
@@ -39,11 +54,13 @@ PARAM_RANGES: dict[str, tuple[Any, float, float, str, str]] = {
     "platform_f_hz_phi": (22.0, 21.0, 23.0, "abs", "paper: 22 Hz per DOF (uncoupled spring-mass)"),
     "platform_zeta_tau": (0.005, 0.005, 0.02, "abs", "DESIGN.md: very low, 0.005-0.02"),
     "platform_zeta_phi": (0.005, 0.005, 0.02, "abs", "DESIGN.md: very low, 0.005-0.02"),
-    "joint_stiffness_nm_per_rad": ((1.1e5, 3.4e4, 1.3e4), 0.85, 1.15, "scale", "scale per joint; tuned for ~14 Hz at pose b"),
+    "joint_stiffness_nm_per_rad": (JOINT_STIFFNESS_NM_PER_RAD, 0.85, 1.15, "scale",
+                                   "scale per joint; first mode ~14 Hz at pose b, 8.7-21.6 Hz over the workspace"),
     "joint_damping_s": (JOINT_DAMPING_S, 0.8, 1.2, "common_scale",
-                        "gear damping D_j = beta_j K_j (one scale for all joints); fitted on x = 0.5-1.0 m: "
-                        "mode 1 zeta 2.0-2.3 %, modes 2/3 3.6-3.8 / 3.2-3.7 % (2-3 % for all three is out of "
-                        "reach of per-joint dampers: modes 1 and 2 share shoulder and elbow at full reach)"),
+                        "stiffness-proportional joint damping D_j = beta_j K_j (one scale for all joints)"),
+    "joint_damping_alpha_per_s": (JOINT_DAMPING_ALPHA_PER_S, 0.8, 1.2, "scale",
+                                  "mass-proportional joint damping alpha M_rr(q) on the deflection rates; with the "
+                                  "betas: modes 1-3 zeta 2.05-2.91 % on x = 0.5-1.0 m, 2.04-2.97 % over the workspace"),
     "force_constant_n_per_a": ((10.0, 10.0), 9.5, 10.5, "abs", "chosen ~10 N/A per actuator"),
     "current_time_constant_s": (8.0e-5, 0.8, 1.2, "scale", "10 kHz PI drive ~ first-order lag, ~2 kHz bandwidth (scale)"),
     "sensor_white_noise_m": (2.0e-6, 0.8, 1.2, "scale", "white part, ~10 um peak total (scale)"),
@@ -76,8 +93,12 @@ class TruthParams:
     joint_stiffness_nm_per_rad : tuple of 3 float
         Gear stiffness of shoulder, elbow, wrist-1 [N m/rad].
     joint_damping_s : tuple of 3 float
-        Gear damping coefficients ``beta_j`` of shoulder, elbow, wrist-1: ``D_j = beta_j K_j`` [s].
+        Stiffness-proportional joint damping ``beta_j`` of shoulder, elbow, wrist-1: ``D_j = beta_j K_j`` [s].
         A single number (schema 1.0 files) is accepted and used for all three joints.
+    joint_damping_alpha_per_s : float
+        Mass-proportional joint damping ``alpha`` [1/s]: the damper torque on the joint deflection rates
+        is ``(alpha M_rr(q) + diag(D_j)) (thetadot - qdot)`` (classical Rayleigh damping of the joint
+        flexibility; ``M_rr`` the robot's link-side mass matrix). Missing in schema 1.0/1.1 files: 0.
     force_constant_n_per_a : tuple of 2 float
         Actuator force constants left/right [N/A].
     current_time_constant_s : float
@@ -94,8 +115,9 @@ class TruthParams:
     platform_f_hz_phi: float = 22.0
     platform_zeta_tau: float = 0.005
     platform_zeta_phi: float = 0.005
-    joint_stiffness_nm_per_rad: tuple[float, float, float] = (1.1e5, 3.4e4, 1.3e4)
+    joint_stiffness_nm_per_rad: tuple[float, float, float] = JOINT_STIFFNESS_NM_PER_RAD
     joint_damping_s: tuple[float, float, float] = JOINT_DAMPING_S
+    joint_damping_alpha_per_s: float = JOINT_DAMPING_ALPHA_PER_S
     force_constant_n_per_a: tuple[float, float] = (10.0, 10.0)
     current_time_constant_s: float = 8.0e-5
     sensor_white_noise_m: float = 2.0e-6
@@ -116,6 +138,7 @@ class TruthParams:
                 if not (isinstance(x, (int, float)) and math.isfinite(x) and x >= 0):
                     raise DatasetError(f"truth parameter {f.name} must be finite and >= 0; found {v!r}")
             positive = f.name not in ("sensor_white_noise_m", "sensor_coloured_noise_m", "gear_noise_nm", "joint_damping_s",
+                                      "joint_damping_alpha_per_s",
                                       "platform_zeta_tau", "platform_zeta_phi")
             if positive and min(vals) <= 0:
                 raise DatasetError(f"truth parameter {f.name} must be > 0; found {v!r}")
@@ -177,7 +200,10 @@ class TruthParams:
         unknown = set(d) - names - {"schema", "schema_version"}
         if unknown:
             raise DatasetError(f"unknown truth parameter(s) {sorted(unknown)}; expected a subset of {sorted(names)}")
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in names})
+        values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items() if k in names}
+        # schema < 1.2 had no mass-proportional joint damper: those runs were simulated with alpha = 0
+        values.setdefault("joint_damping_alpha_per_s", 0.0)
+        return cls(**values)
 
 
 def _check_version(d: Mapping[str, Any], what: str) -> None:
@@ -220,10 +246,13 @@ class RigConfig:
     robot_state_rate_hz : float
         Rate of the ``/robot/state`` channel [Hz] (e-Series RTDE: 500).
     motor_bandwidth_hz, motor_damping : float
-        Motor-side PD position loop of each joint: ``Kp = B w^2``, ``Kd = 2 zeta B w``.
+        Motor-side PD position loop of each joint: ``Kp = B w^2``, ``Kd = 2 zeta B w``; critically
+        damped (``zeta = 1``: no overshoot of the motor position, the usual servo tuning). Its damping
+        reaches the link modes through the gear spring (~2.4 % of the ~90 Hz wrist mode), which the
+        joint damping in :class:`TruthParams` is fitted around.
     payload_kg : float
         Extra payload rigidly on the wrist body besides the unit [kg] (>= 0; the robot's
-        controller knows it). The first robot mode drops to ~9 Hz at full reach with 5 kg.
+        controller knows it). The first robot mode drops to 8.7 Hz at 1.05 m reach with 5 kg.
     """
 
     fs_hz: float = 5000.0
@@ -242,7 +271,7 @@ class RigConfig:
     sensor_offset_m: float = 0.03
     robot_state_rate_hz: float = 500.0
     motor_bandwidth_hz: float = 150.0
-    motor_damping: float = 0.7
+    motor_damping: float = 1.0
     payload_kg: float = 0.0
 
     def __post_init__(self) -> None:

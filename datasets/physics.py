@@ -68,6 +68,7 @@ def pack_params(truth: TruthParams, rig: RigConfig, *, blocked: bool = False) ->
     Kj = np.asarray(truth.joint_stiffness_nm_per_rad)
     p[P.K:P.K + 3] = Kj
     p[P.D:P.D + 3] = np.asarray(truth.joint_damping_s) * Kj  # D_j = beta_j K_j
+    p[P.ALPHA] = truth.joint_damping_alpha_per_s              # alpha M_rr(q) on the deflection rates
     p[P.B:P.B + 3] = R.MOTOR_INERTIA_KG_M2
     kp, kd = motor_gains(rig)
     p[P.KP:P.KP + 3], p[P.KD:P.KD + 3] = kp, kd
@@ -232,7 +233,11 @@ class Modes:
 
 def modes(A: np.ndarray) -> Modes:
     """The oscillatory modes (complex pole pairs) of ``A``: ``f = |lambda| / 2 pi``, ``zeta = -Re / |lambda|``."""
-    lam = np.linalg.eigvals(A)
+    return _pairs_to_modes(np.linalg.eigvals(A))
+
+
+def _pairs_to_modes(lam: np.ndarray) -> Modes:
+    """Sorted :class:`Modes` of the upper complex eigenvalues ``lam`` (the others are ignored)."""
     lam = lam[lam.imag > 1e-6]
     w = np.abs(lam)
     order = np.argsort(w)
@@ -269,10 +274,31 @@ def linear_model_at(pose, truth: TruthParams | None = None, rig: RigConfig | Non
     return linearize(equilibrium(_pose_angles(pose), p), p, rig.force_constant_n_per_a)
 
 
+def _unit_strain_fraction(v: np.ndarray, p: np.ndarray) -> float:
+    """Share of a mode's strain energy (eigenvector ``v``, NX) stored in the unit's two springs.
+
+    ``E_unit = (k_s |s|^2 + k_psi |psi|^2) / 2``, ``E_robot = (sum K_j |theta_j - q_j|^2 + Kp_j |theta_j|^2) / 2``.
+    """
+    P = K.P_
+    e_unit = p[P.KS] * abs(v[3]) ** 2 + p[P.KPSI] * abs(v[4]) ** 2
+    e_robot = np.sum(p[P.K:P.K + 3] * np.abs(v[5:8] - v[0:3]) ** 2 + p[P.KP:P.KP + 3] * np.abs(v[5:8]) ** 2)
+    return float(e_unit / (e_unit + e_robot))
+
+
 def modes_at_pose(pose, truth: TruthParams | None = None, rig: RigConfig | None = None, *,
-                  blocked: bool = True) -> Modes:
+                  blocked: bool = True, robot_only: bool = False) -> Modes:
     """Linearized eigenfrequencies [Hz] and damping ratios of the robot (unit blocked by default) at ``pose``.
 
-    With ``blocked=False`` the unit's two 22 Hz modes are included.
+    With ``blocked=False`` the unit's two 22 Hz modes are included, unless ``robot_only``: then
+    the modes that store most (> 50 %) of their strain energy in the unit's springs are left out,
+    so the result lists the robot's modes with the unit attached and its springs free.
     """
-    return modes(linear_model_at(pose, truth, rig, blocked=blocked).A)
+    truth = truth or TruthParams.nominal()
+    rig = rig or RigConfig()
+    p = pack_params(truth, rig, blocked=blocked)
+    A = linearize(equilibrium(_pose_angles(pose), p), p, rig.force_constant_n_per_a).A
+    if blocked or not robot_only:
+        return modes(A)
+    lam, V = np.linalg.eig(A)
+    keep = [k for k in np.where(lam.imag > 1e-6)[0] if _unit_strain_fraction(V[:, k], p) <= 0.5]
+    return _pairs_to_modes(lam[keep])

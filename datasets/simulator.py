@@ -34,7 +34,7 @@ from datasets.scenarios import Scenario, get_scenario
 
 __all__ = ["SimResult", "simulate", "truth_plant", "nominal_controller", "SIMULATOR_VERSION"]
 
-SIMULATOR_VERSION = "1.0"
+SIMULATOR_VERSION = "1.1"  # 1.1: Rayleigh joint damping (alpha M_rr + beta_j K_j) on the deflection rates
 #: gear noise while a joint stands still, as a fraction of the moving level
 GEAR_NOISE_STANDSTILL = 0.2
 #: joint speed at which the gear noise reaches its full level [rad/s]

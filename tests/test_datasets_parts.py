@@ -37,11 +37,19 @@ def test_truth_draw_is_deterministic_within_ranges_and_round_trips():
     assert nominal.k_tau_n_per_m == pytest.approx(0.2 * (2 * math.pi * 22) ** 2)
 
 
-def test_truth_schema_1_0_scalar_joint_damping_is_read_for_every_joint():
-    old = {**TruthParams.nominal().to_dict(), "schema_version": "1.0", "joint_damping_s": 4.5e-4}
+def test_truth_schema_1_0_and_1_1_files_are_read_as_simulated():
+    now = TruthParams.nominal().to_dict()
+    assert now["schema_version"] == "1.2"
+    assert now["joint_damping_alpha_per_s"] == TruthParams.nominal().joint_damping_alpha_per_s > 0
+    before_1_2 = {k: v for k, v in now.items() if k != "joint_damping_alpha_per_s"}
+    old = {**before_1_2, "schema_version": "1.0", "joint_damping_s": 4.5e-4}
     t = TruthParams.from_dict(old)
     assert t.joint_damping_s == (4.5e-4, 4.5e-4, 4.5e-4)
-    assert TruthParams.nominal().to_dict()["schema_version"] == "1.1"
+    assert t.joint_damping_alpha_per_s == 0.0  # those runs had no mass-proportional damper
+    t11 = TruthParams.from_dict({**before_1_2, "schema_version": "1.1", "joint_damping_s": [4.05e-4, 4.6e-4, 0.0]})
+    assert t11.joint_damping_s == (4.05e-4, 4.6e-4, 0.0) and t11.joint_damping_alpha_per_s == 0.0
+    with pytest.raises(DatasetError, match="joint_damping_alpha_per_s"):
+        TruthParams(joint_damping_alpha_per_s=-1.0)
     assert TruthParams.nominal().to_dict()["joint_damping_s"] == list(TruthParams.nominal().joint_damping_s)
     with pytest.raises(DatasetError, match="joint_damping_s needs 3 values"):
         TruthParams(joint_damping_s=(1e-4, 1e-4))

@@ -10,12 +10,13 @@ import math
 
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.optimize
 
 from datasets import _kernel as K
 from datasets import physics as ph
 from datasets import robot as R
-from datasets.kinematics import POSES, pose_q
+from datasets.kinematics import PATH_X_M, POSES, WORKSPACE, pose_q
 from datasets.params import RigConfig, TruthParams
 from datasets.plant import plant_fit_error, plant_model_from_linear
 
@@ -63,6 +64,7 @@ def _energy(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> float:
 def _undamped(p: np.ndarray) -> np.ndarray:
     p = p.copy()
     p[K.P_.D:K.P_.D + 3] = 0.0
+    p[K.P_.ALPHA] = 0.0
     p[K.P_.KD:K.P_.KD + 3] = 0.0
     p[K.P_.CS] = p[K.P_.CPSI] = 0.0
     return p
@@ -135,7 +137,7 @@ def test_tool_drop_grows_from_retracted_to_stretched():
     assert 3e-4 < drop[-1] < 2e-3  # hundreds of um to about a millimetre (paper Fig. 5: ~1 mm)
 
 
-@pytest.mark.parametrize("blocked, mode_index", [(True, 0), (True, 1), (False, None)])
+@pytest.mark.parametrize("blocked, mode_index", [(True, 0), (True, 1), (True, 2), (False, None)])
 def test_linearized_mode_matches_nonlinear_free_vibration(blocked, mode_index):
     """Start the nonlinear model on one eigenvector; fit a damped sine to the tool motion."""
     p = ph.pack_params(TRUTH, RIG, blocked=blocked)
@@ -174,58 +176,152 @@ def test_linearized_mode_matches_nonlinear_free_vibration(blocked, mode_index):
     assert np.sqrt(np.mean(resid**2)) < 0.02 * A_fit  # it really is a single mode
 
 
-def test_robot_modes_over_the_workspace():
-    """First robot mode ~14 Hz at the test pose b, within 9-21 Hz over the path, damping 2-3 %."""
-    f1 = {}
-    for name, x_w in POSES.items():
-        p = ph.pack_params(TRUTH, RIG, blocked=True)
-        eq = ph.equilibrium(pose_q(x_w), p)
-        m = ph.modes(ph.linearize(eq, p, RIG.force_constant_n_per_a).A)
-        f1[name] = m.f_hz[0]
-        if name == "b":
-            assert 13.0 < m.f_hz[0] < 15.5
-            assert 0.02 <= m.zeta[0] <= 0.03
-            assert m.f_hz[1] < 40.0 and m.f_hz[2] < 120.0  # three robot modes below ~100 Hz
-    assert 9.0 < min(f1.values()) and max(f1.values()) < 21.0
-    assert f1["a"] > f1["b"] > f1["c"]  # softer as the arm stretches out
+def test_first_robot_mode_at_the_test_poses():
+    """Issue 4: first mode ~14 Hz at the test pose b, softer as the arm stretches out; three modes below ~100 Hz."""
+    f = {name: ph.modes_at_pose(name).f_hz for name in POSES}
+    assert 13.5 < f["b"][0] < 14.5
+    assert f["a"][0] > f["b"][0] > f["c"][0]
+    assert f["b"][1] < 40.0 and 80.0 < f["b"][2] < 110.0  # nominal 14.0, 26.8, 92.3 Hz
 
 
-def _first_three_modes(pose) -> "ph.Modes":
-    p = ph.pack_params(TRUTH, RIG, blocked=True)
-    m = ph.modes(ph.linearize(ph.equilibrium(pose_q(pose), p), p, RIG.force_constant_n_per_a).A)
+def _workspace_modes(n_reach: int = 8, n_height: int = 8) -> np.ndarray:
+    """(f1, f2, f3, zeta1, zeta2, zeta3) of the blocked robot on the workspace grid, every payload end."""
+    rows = []
+    for payload in (WORKSPACE.payload_kg[0], float(np.mean(WORKSPACE.payload_kg)), WORKSPACE.payload_kg[1]):
+        rig = RigConfig(payload_kg=payload)
+        for q in WORKSPACE.grid(n_reach, n_height):
+            m = ph.modes_at_pose(q, rig=rig)
+            rows.append(np.r_[m.f_hz[:3], m.zeta[:3]])
+    return np.array(rows)
+
+
+def test_first_mode_spans_9_to_21_hz_over_the_workspace():
+    """Issue 4: the first mode moves between about 9 and 21 Hz over the workspace.
+
+    Workspace (``datasets.WORKSPACE``): wrist reach 0.35-1.05 m, height -0.3..+0.4 m, payload 0-5 kg.
+    Reached 8.66-21.5 Hz (21.6 Hz on a finer grid): the minimum at 1.05 m reach with 5 kg, the maximum
+    at 0.35 m reach, 0.3 m high without payload.
+    """
+    f1 = _workspace_modes()[:, 0]
+    assert 8.5 < f1.min() < 9.5
+    assert 20.5 < f1.max() < 22.5
+
+
+def _robot_modes(pose, blocked: bool, truth: TruthParams = TRUTH) -> "ph.Modes":
+    m = ph.modes_at_pose(pose, truth, blocked=blocked, robot_only=True)
     return ph.Modes(m.f_hz[:3], m.zeta[:3])
 
 
-def test_gear_damping_is_per_joint_and_stiffness_proportional():
+@pytest.mark.parametrize("blocked", [True, False])
+@pytest.mark.parametrize("pose", ["a", "b", "c"])
+def test_robot_modes_1_to_3_damped_2_to_3_percent_at_the_test_poses(pose, blocked):
+    """Issue 4: modal damping 2-3 % (unit attached, springs blocked and free). Nominal 2.1-2.9 %."""
+    m = _robot_modes(pose, blocked)
+    assert np.all((m.zeta >= 0.02) & (m.zeta <= 0.03)), m
+    if not blocked:  # the two unit modes are what was left out: both near 22 Hz, lightly damped
+        every = ph.modes_at_pose(pose, blocked=False)
+        unit = [k for k, f in enumerate(every.f_hz[:5]) if not np.any(np.isclose(f, m.f_hz, rtol=1e-12))]
+        assert len(unit) == 2 and np.all(np.abs(every.f_hz[unit] - 22.0) < 0.5) and np.all(every.zeta[unit] < 0.01)
+
+
+def test_robot_modes_1_to_3_damped_2_to_3_percent_along_the_path():
+    """x = 0.5-1.0 m in 2 cm steps, blocked and free: 2.05-2.91 % nominal."""
+    z = np.array([_robot_modes(float(x), b).zeta for x in np.linspace(*PATH_X_M, 26) for b in (True, False)])
+    assert z.min() >= 0.02 and z.max() <= 0.03, (z.min(), z.max())
+
+
+def test_robot_modes_1_to_3_damped_2_to_3_percent_over_the_workspace():
+    """Workspace with 0, 2.5 and 5 kg payload: 2.04-2.97 % nominal (also on a 29 x 36 grid, 0-5 kg in 1 kg steps)."""
+    z = _workspace_modes()[:, 3:]
+    assert z.min() >= 0.02 and z.max() <= 0.03, (z.min(), z.max())
+
+
+def test_joint_damping_is_rayleigh_on_the_deflection_rates():
     p = ph.pack_params(TRUTH, RIG)
     beta = np.asarray(TRUTH.joint_damping_s)
     np.testing.assert_allclose(p[K.P_.D:K.P_.D + 3], beta * np.asarray(TRUTH.joint_stiffness_nm_per_rad), rtol=1e-15)
-    # a uniform scale of every beta_j scales the gear part of each modal damping: the modal damping
-    # minus its part from the motor loop (beta = 0) doubles when beta doubles (light damping, ~linear)
-    z0 = ph.modes_at_pose("b", TruthParams(joint_damping_s=(0.0, 0.0, 0.0))).zeta[:3]
-    z1 = ph.modes_at_pose("b", TRUTH).zeta[:3]
-    z2 = ph.modes_at_pose("b", TruthParams(joint_damping_s=tuple(2 * beta))).zeta[:3]
+    assert p[K.P_.ALPHA] == TRUTH.joint_damping_alpha_per_s
+    # light damping is linear in the dampers: doubling alpha and every beta_j doubles what they add
+    # to each modal damping ratio on top of the motor loop's share (alpha = beta = 0)
+    off = TruthParams(joint_damping_s=(0.0, 0.0, 0.0), joint_damping_alpha_per_s=0.0)
+    double = TruthParams(joint_damping_s=tuple(2 * beta), joint_damping_alpha_per_s=2 * TRUTH.joint_damping_alpha_per_s)
+    z0, z1, z2 = (ph.modes_at_pose("b", t).zeta[:3] for t in (off, TRUTH, double))
     np.testing.assert_allclose(z2 - z0, 2 * (z1 - z0), rtol=0.03)
+    # Rayleigh shape: the mass-proportional part gives zeta = alpha / (2 omega) times the share of the
+    # link motion that is joint deflection (the motors follow by ~6 %: (1 - 0.06)^2 ~ 0.88) ...
+    only_alpha = TruthParams(joint_damping_s=(0.0, 0.0, 0.0))
+    m_a = ph.modes_at_pose("b", only_alpha)
+    gain = m_a.zeta[:3] - z0
+    assert gain[0] > gain[1] > gain[2] > 0
+    share = gain * 2 * (2 * np.pi * m_a.f_hz[:3]) / TRUTH.joint_damping_alpha_per_s
+    np.testing.assert_allclose(share[:2], 0.88, rtol=0.02)
+    assert 0.88 < share[2] < 1.0  # the 92 Hz wrist mode: the wrist motor follows less
+    # ... and exactly alpha / (2 omega) with the motors locked (a 3 kHz motor loop, no motor damping)
+    stiff = RigConfig(motor_bandwidth_hz=3000.0, motor_damping=1e-9)
+    m_l = ph.modes_at_pose("b", only_alpha, stiff)
+    np.testing.assert_allclose(m_l.zeta[:3] * 2 * (2 * np.pi * m_l.f_hz[:3]), TRUTH.joint_damping_alpha_per_s, rtol=2e-3)
 
 
-@pytest.mark.parametrize("pose", ["a", "b", "c"])
-def test_first_mode_damped_2_to_3_percent_and_modes_2_3_below_4_percent(pose):
-    """Issue 4: modal damping 2-3 %. Reached for mode 1; modes 2 and 3 reach 3.2-3.8 % (see below)."""
-    m = _first_three_modes(pose)
-    assert 0.02 <= m.zeta[0] <= 0.03
-    # per-joint dampers cannot do better: at x = 1.0 m modes 1 and 2 share shoulder and elbow about
-    # equally, so zeta_2 / zeta_1 ~ f_2 / f_1 ~ 2.1 there (a minimax fit of the three beta_j over
-    # x = 0.5-1.0 m leaves 0.8 points off 2.5 % at best); these bounds are what the nominal betas reach
-    assert 0.03 < m.zeta[1] < 0.039
-    assert 0.03 < m.zeta[2] < 0.037
+def test_joint_damper_does_not_act_on_rigid_motion():
+    """Motor and link turning together (thetadot = qdot): the damper adds nothing, whatever alpha."""
+    rng = np.random.default_rng(4)
+    p = ph.pack_params(TRUTH, RIG)
+    p_off = p.copy()
+    p_off[K.P_.ALPHA] = 0.0
+    p_off[K.P_.D:K.P_.D + 3] = 0.0
+    eq = ph.equilibrium(pose_q("b"), p)
+    for _ in range(5):
+        x = eq.x.copy()
+        x[0:5] += rng.normal(0, 1e-3, 5)
+        x[8:13] = rng.normal(0, 0.5, 5)
+        x[5:8] = x[0:3] + rng.normal(0, 1e-4, 3)
+        x[13:16] = x[8:11]  # deflection rates zero
+        a, b = np.zeros(K.NX), np.zeros(K.NX)
+        K.accel(x, eq.u, p, a)
+        K.accel(x, eq.u, p_off, b)
+        np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.xfail(strict=True, reason="per-joint gear dampers cannot put modes 2 and 3 inside 2-3 % "
-                                        "(mode coupling at full reach); nominal 3.6-3.8 % and 3.2-3.7 %")
-@pytest.mark.parametrize("pose", ["a", "c"])
-def test_modes_2_and_3_damped_2_to_3_percent(pose):
-    m = _first_three_modes(pose)
-    assert np.all((m.zeta >= 0.02) & (m.zeta <= 0.03))
+def _link_mass_matrix(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Robot block M_rr (3, 3) from this file's kinematics: T(v) = v^T M v / 2, by polarization."""
+    def T(v3):
+        v = np.r_[v3, 0.0, 0.0]
+        h = 1e-7
+        t = 0.0
+        for (m, I, cp, ap), (_, _, cm, am) in zip(_bodies(q + h * v, p), _bodies(q - h * v, p)):
+            vc, om = (cp - cm) / (2 * h), (ap - am) / (2 * h)
+            t += 0.5 * m * vc @ vc + 0.5 * I * om**2
+        return t
+    e = np.eye(3)
+    d = np.array([T(e[i]) for i in range(3)])
+    M = np.diag(2 * d)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            M[i, j] = M[j, i] = T(e[i] + e[j]) - d[i] - d[j]
+    return M
+
+
+def test_mass_proportional_damper_dissipates_exactly_its_power():
+    """Only the alpha damper on: E(0) - E(t) = int alpha dth^T M_rr(q) dth dt (independent M_rr and E)."""
+    p = _undamped(ph.pack_params(TRUTH, RIG))
+    p[K.P_.ALPHA] = TRUTH.joint_damping_alpha_per_s
+    eq = ph.equilibrium(pose_q("b"), p)
+    x0 = eq.x.copy()
+    x0[8:11] += np.array([2e-3, -3e-3, 4e-3])  # links moving, motors at rest: deflection rates
+    x0[11] = 2e-3
+    n = int(0.3 * FS)
+    X = np.empty((n, K.NX))
+    K.run(x0, np.tile(eq.u, (n, 1)), p, 1 / FS, RIG.substeps, X)
+    E = np.array([_energy(X[k], eq.u, p) for k in range(n)])
+    power = np.empty(n)
+    for k in range(n):
+        dd = X[k, 13:16] - X[k, 8:11]
+        power[k] = p[K.P_.ALPHA] * dd @ _link_mass_matrix(X[k, 0:5], p) @ dd
+    assert np.all(power >= 0)
+    lost = E[0] - E[-1]
+    dissipated = scipy.integrate.simpson(power, dx=1 / FS)
+    assert lost > 0.2 * (E[0] - _energy(eq.x, eq.u, p))  # a clear decay
+    assert dissipated == pytest.approx(lost, rel=2e-3)
 
 
 def test_truth_plant_model_matches_full_linear_model_and_closed_forms():
@@ -265,12 +361,13 @@ def test_payload_lowers_the_first_mode_to_9_hz_at_full_reach():
     from datasets import modes_at_pose
     from datasets.kinematics import ik_wrist
 
-    q_far = ik_wrist(np.array([1.05]), -0.3)[0]
-    q_near = ik_wrist(np.array([0.35]), 0.4)[0]
+    r_far, y_far = WORKSPACE.reach_m[1], WORKSPACE.height_m[0]
+    q_far = ik_wrist(np.array([math.sqrt(r_far**2 - y_far**2)]), y_far)[0]  # the workspace's farthest, lowest corner
+    q_near = ik_wrist(np.array([math.sqrt(0.35**2 - 0.3**2)]), 0.3)[0]       # retracted, 0.3 m high
     f_far = modes_at_pose(q_far).f_hz[0]
     f_far_5kg = modes_at_pose(q_far, rig=RigConfig(payload_kg=5.0)).f_hz[0]
     f_near = modes_at_pose(q_near).f_hz[0]
-    assert 8.5 < f_far_5kg < 10.0 < f_far < 13.0 < 16.0 < f_near < 21.0
+    assert 8.5 < f_far_5kg < 9.0 < 10.5 < f_far < 12.0 < 21.0 < f_near < 22.0  # nominal 8.66, 11.2, 21.5 Hz
     # a payload with the mass at the flange: the rigid feedforward holds it (the sag grows, but stays small)
     p = ph.pack_params(TRUTH, RigConfig(payload_kg=5.0), blocked=True)
     eq = ph.equilibrium(q_far, p)
