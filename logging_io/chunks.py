@@ -24,6 +24,7 @@ __all__ = [
     "decompress",
     "parse_message_indexes",
     "gather_records",
+    "not_a_record",
     "iter_records",
 ]
 
@@ -208,11 +209,17 @@ def gather_records(buf: np.ndarray, offsets: np.ndarray, schema: MessageSchema, 
     )
     if not ok.all():
         bad = int(np.flatnonzero(~ok)[0])
-        raise ChunkDamage(
-            f"message {bad} of channel {channel_id} is not a {schema.name} record "
-            f"(opcode {out['opcode'][bad]}, length {out['length'][bad]})"
-        )
+        raise not_a_record(buf, int(offsets[bad]), bad, schema, channel_id)
     return out
+
+
+def not_a_record(buf: np.ndarray, offset: int, number: int, schema: MessageSchema, channel_id: int) -> ChunkDamage:
+    """The error for message ``number`` of a channel (at byte ``offset`` of ``buf``) whose
+    record header does not match its schema (opcode, length, channel id or CDR header)."""
+    opcode = int(buf[offset])
+    (length,) = struct.unpack_from("<Q", buf, offset + 1)
+    return ChunkDamage(f"message {number} of channel {channel_id} is not a {schema.name} record "
+                       f"(opcode {opcode}, length {length})")
 
 
 def iter_records(buf: bytes) -> Iterator[tuple[int, int, memoryview]]:

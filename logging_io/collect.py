@@ -7,6 +7,8 @@ import json
 import numpy as np
 import pandas as pd
 
+from logging_io.chunks import ChunkDamage, not_a_record
+from logging_io.scatter import BAD_HEADER, NOT_IN_ORDER, OUT_OF_RANGE, field_layout, scatter_records
 from logging_io.schema import MessageSchema
 
 __all__ = ["SchemaCollector", "RawCollector"]
@@ -14,8 +16,31 @@ __all__ = ["SchemaCollector", "RawCollector"]
 _NS_PER_S = 1_000_000_000
 
 
+class _Storage:
+    """Columns for ``n`` rows of one schema: ``t``, ``log_time_ns``, ``stamp_ns`` and the fields.
+
+    The fields live in one 2-D block per word size (8, 4, 1 bytes; a row per column, so every
+    column is contiguous), which is what the compiled scatter writes; ``cols`` holds the typed
+    1-D views, in DataFrame order.
+    """
+
+    def __init__(self, schema: MessageSchema, n: int, with_t: bool) -> None:
+        lay = field_layout(schema)
+        self.t = np.empty(n, np.float64)
+        self.lt = np.empty(n, np.int64)
+        self.st = np.empty(n, np.int64)
+        self.b8 = np.empty((len(lay.names8), n), np.uint64)
+        self.b4 = np.empty((len(lay.names4), n), np.uint32)
+        self.b1 = np.empty((len(lay.names1), n), np.uint8)
+        rows = {c: b[i] for b, names in ((self.b8, lay.names8), (self.b4, lay.names4), (self.b1, lay.names1))
+                for i, c in enumerate(names)}
+        self.cols: dict[str, np.ndarray] = {"t": self.t} if with_t else {}
+        self.cols.update(log_time_ns=self.lt, stamp_ns=self.st)
+        self.cols.update({c: rows[c].view(lay.dtypes[c]) for c in schema.columns})
+
+
 class SchemaCollector:
-    """Columns of one ESU channel, filled chunk by chunk from structured records.
+    """Columns of one ESU channel, filled chunk by chunk.
 
     Parameters
     ----------
@@ -31,18 +56,58 @@ class SchemaCollector:
         self.schema = schema
         self.n = 0
         self.t0 = t0
-        self._cols = self._allocate(capacity)
+        self._layout = field_layout(schema)
+        self._main = _Storage(schema, capacity, t0 is not None)
+        self._cols = self._main.cols
         self._capacity = capacity
         self._extra: list[dict[str, np.ndarray]] = []
 
-    def _allocate(self, n: int) -> dict[str, np.ndarray]:
-        cols = {} if self.t0 is None else {"t": np.empty(n, np.float64)}
-        cols.update(log_time_ns=np.empty(n, np.int64), stamp_ns=np.empty(n, np.int64))
-        for f in self.schema.fields:
-            dt = self.schema.payload_dtype.fields[f.name][0].base
-            for c in f.columns:
-                cols[c] = np.empty(n, dt)
-        return cols
+    def stage(self, buf: np.ndarray, offsets: np.ndarray, channel_id: int, lo: int, hi: int) -> int | None:
+        """Check and decode a chunk's messages of this channel in one compiled pass (rows not counted yet).
+
+        The rows go after the :attr:`n` rows collected so far; :meth:`commit` counts them, so
+        rows staged for a chunk that turns out damaged elsewhere are simply overwritten later.
+
+        Parameters
+        ----------
+        buf : ndarray of uint8, shape (n_bytes,)
+            Uncompressed chunk records.
+        offsets : ndarray of uint64, shape (k,)
+            The channel's message offsets in ``buf`` (its message index, any order).
+        lo, hi : int
+            Keep messages with ``lo <= log_time < hi`` [ns].
+
+        Returns
+        -------
+        int or None
+            Rows staged; ``None`` when this path cannot take the chunk (no ``t0``, or more rows
+            than the capacity left): use :meth:`add` with gathered records instead.
+
+        Raises
+        ------
+        ChunkDamage
+            An offset does not point at a complete Message record of this channel and schema, or
+            two offsets overlap.
+        """
+        k = offsets.shape[0]
+        if self.t0 is None or self._extra or self.n + k > self._capacity:
+            return None
+        m = self._main
+        args = (self._layout, channel_id, lo, hi, self.t0, m.t, m.lt, m.st, m.b8, m.b4, m.b1, self.n)
+        status, value = scatter_records(buf, offsets, *args)
+        if status == NOT_IN_ORDER:  # message indexes are usually in file order; sort once if not
+            status, value = scatter_records(buf, np.sort(offsets), *args)
+            if status == NOT_IN_ORDER:
+                raise ChunkDamage(f"message index of channel {channel_id} lists overlapping or repeated offsets")
+        if status == OUT_OF_RANGE:
+            raise ChunkDamage("message index points past the end of the chunk")
+        if status == BAD_HEADER:
+            raise not_a_record(buf, int(np.sort(offsets)[value]), value, self.schema, channel_id)
+        return value
+
+    def commit(self, k: int) -> None:
+        """Count ``k`` rows staged by :meth:`stage`."""
+        self.n += k
 
     def add(self, recs: np.ndarray) -> None:
         """Append records of ``schema.record_dtype`` (or its payload fields plus ``log_time``)."""
@@ -52,7 +117,7 @@ class SchemaCollector:
         if self.n + k <= self._capacity and not self._extra:
             dst, i0 = self._cols, self.n
         else:  # more rows than the indexes promised: keep them, in order, after the others
-            dst, i0 = self._allocate(k), 0
+            dst, i0 = _Storage(self.schema, k, self.t0 is not None).cols, 0
             self._extra.append(dst)
         sl = slice(i0, i0 + k)
         lt = dst["log_time_ns"][sl]
@@ -75,14 +140,16 @@ class SchemaCollector:
     def frame(self, t0: int) -> pd.DataFrame:
         """The DataFrame (columns share memory with the collected arrays where possible; call once)."""
         if self._extra:
-            # join column by column, dropping each old column as soon as it is copied, so the
-            # peak overhead is one column plus the extra rows, not a second copy of everything
+            # join column by column, dropping each old column as soon as it is copied (its
+            # block goes once all its columns are copied), so the peak overhead stays below
+            # one more copy of everything
             cols = {}
             for c in list(self._cols):
                 main = self._cols.pop(c)
                 cols[c] = np.concatenate([main[: self.n], *[e.pop(c) for e in self._extra]])
                 del main
             self._extra = []
+            self._main = None
         else:
             cols = {c: a[: self.n] for c, a in self._cols.items()}
         t = cols.pop("t", None)

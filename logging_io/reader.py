@@ -212,7 +212,24 @@ class _Decoder:
                     continue
                 work.append((cid, kind, entries))
             if all(isinstance(k, MessageSchema) for _, k, _ in work):
-                # validate everything first so a damaged chunk adds nothing
+                # validate everything first so a damaged chunk adds nothing: rows are staged
+                # (checked and decoded in one compiled pass per channel), counted only when
+                # every channel of the chunk passed
+                try:
+                    staged = []
+                    for cid, k, e in work:
+                        col = self._schema_collector(cid, k)
+                        got = col.stage(buf, e["offset"], cid, self.lo, self.hi)
+                        if got is None:
+                            break
+                        staged.append((col, got))
+                    else:
+                        for col, got in staged:
+                            col.commit(got)
+                        return
+                except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
+                    self._walk(buf)
+                    return
                 try:
                     pulled = [(cid, k, gather_records(buf, e["offset"], k, cid)) for cid, k, e in work]
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine

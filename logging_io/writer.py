@@ -21,9 +21,12 @@ from logging_io.schema import (
     MessageSchema,
 )
 
-__all__ = ["LogWriter"]
+__all__ = ["LogWriter", "DEFAULT_ZSTD_LEVEL"]
 
 _LIBRARY = f"esu-toolkit logging_io (log schema {SCHEMA_VERSION})"
+
+#: zstd level of the chunks LogWriter writes (see ``LogWriter``'s ``zstd_level``).
+DEFAULT_ZSTD_LEVEL = -2
 
 
 class LogWriter:
@@ -52,6 +55,14 @@ class LogWriter:
         held until ``close()`` so the channels still interleave in time order.
     max_pending_bytes : int
         Most record bytes held in memory before writing anyway (default 512 MiB).
+    zstd_level : int
+        zstd level of the chunks, default :data:`DEFAULT_ZSTD_LEVEL` (-2). Negative levels
+        (zstd's "fast" strategy with acceleration) store literals raw instead of Huffman-coding
+        them and emit fewer matches, which is what decompression time depends on: on the
+        benchmark's realistic 5 kHz log, -2 decompresses about 1.5x faster than level 3 (random
+        float data about 3x) for chunks of 27.5 % instead of 23.6 % of the raw records (the
+        shipped simulator datasets: 27.4 % instead of 26.3 %). Any level from -100 to 22 gives
+        a valid file.
 
     Examples
     --------
@@ -68,6 +79,7 @@ class LogWriter:
         chunk_size: int = 1 << 20,
         flush_interval_s: float = 1.0,
         max_pending_bytes: int = 512 * 2**20,
+        zstd_level: int = DEFAULT_ZSTD_LEVEL,
     ) -> None:
         self.path = path
         self.config = config
@@ -75,6 +87,7 @@ class LogWriter:
         self.chunk_size = chunk_size
         self.flush_interval_s = flush_interval_s
         self.max_pending_bytes = max_pending_bytes
+        self.zstd_level = zstd_level
         self._writer: Any = None
         self._file: Any = None
         self._channels: dict[str, int] = {}
@@ -104,6 +117,8 @@ class LogWriter:
             raise LogArgumentError(f"chunk_size: expected an integer >= 1024 bytes; found {self.chunk_size!r}")
         if not (self.flush_interval_s > 0):
             raise LogArgumentError(f"flush_interval_s: expected a number > 0 [s]; found {self.flush_interval_s!r}")
+        if isinstance(self.zstd_level, bool) or not isinstance(self.zstd_level, int) or not -100 <= self.zstd_level <= 22:
+            raise LogArgumentError(f"zstd_level: expected an integer from -100 to 22; found {self.zstd_level!r}")
         if self.truth is not None and not isinstance(self.truth, Mapping):
             raise LogFrameError(f"truth: expected a dict or None; found {type(self.truth).__name__}")
         config_record = encode_record(cfg)
@@ -114,7 +129,7 @@ class LogWriter:
             raise LogFileError(
                 f"cannot create log file {self.path}: {exc.strerror}. Check the directory exists and is writable."
             ) from None
-        self._writer = McapFileWriter(self._file, profile=PROFILE, library=_LIBRARY)
+        self._writer = McapFileWriter(self._file, profile=PROFILE, library=_LIBRARY, zstd_level=self.zstd_level)
         self._writer.add_metadata(CONFIG_RECORD, config_record)
         if truth_record is not None:
             self._writer.add_metadata(TRUTH_RECORD, truth_record)
