@@ -111,6 +111,30 @@ class CheckReport:
         }
 
 
+def _step_extremes(a: np.ndarray) -> tuple[int, int]:
+    """``(min, max)`` of ``np.diff(a)`` (length >= 2) without building it (int64: steps modulo
+    2**64 read as int64, as ``np.diff`` gives them)."""
+    if a.dtype == np.int64:
+        from logging_io._extremes import step_extremes
+
+        lo, hi = step_extremes(a.view(np.uint64))
+        return int(lo), int(hi)
+    d = np.diff(a)
+    return int(d.min()), int(d.max())
+
+
+def _abs_max(v: np.ndarray) -> tuple[bool, float]:
+    """Whether every value of a non-empty float column is finite, and its largest ``|v|``
+    (meaningful only when finite)."""
+    if v.dtype == np.float64:
+        from logging_io._extremes import INF_BITS, abs_max_bits
+
+        bits = int(abs_max_bits(v.view(np.uint64)))  # |x| as the float's bits with the sign cleared
+        return bits < INF_BITS, float(np.array(bits, np.uint64).view(np.float64))
+    lo, hi = float(v.min()), float(v.max())
+    return bool(np.isfinite(lo) and np.isfinite(hi)), max(hi, -lo)
+
+
 def _first_t(t: np.ndarray, mask: np.ndarray) -> float | None:
     idx = np.flatnonzero(mask)
     return float(t[idx[0]]) if idx.size else None
@@ -127,10 +151,12 @@ def _check_times(topic: str, df: pd.DataFrame, nominal_dt: float | None, out: li
     if n < 2:
         return ChannelStats(topic, n, 0.0, float("nan"), float("nan"), float("nan"), float("nan"))
     t1 = df["t"].to_numpy()[1:]  # interval k ends at sample k + 1
-    d = np.diff(ns)
-    d_min, d_max = int(d.min()), int(d.max())
+    d_min, d_max = _step_extremes(ns)
+    d = None if d_min == d_max else np.diff(ns)
     med = d_min if d_min == d_max else int(np.median(d))
     ref = int(round(nominal_dt * 1e9)) if nominal_dt else med  # nominal period [ns]
+    if d is None and not (d_min > 0 and (ref <= 0 or abs(d_min - ref) <= JITTER_FRACTION * ref)):
+        d = np.diff(ns)  # the intervals themselves only when something is off
     if d_min < 0:
         back = d < 0
         out.append(Finding("time_order", topic, "error",
@@ -190,15 +216,14 @@ def _check_values(topic: str, df: pd.DataFrame, out: list[Finding]) -> None:
         v = df[col].to_numpy()
         if v.size == 0:
             continue
-        lo, hi = float(v.min()), float(v.max())  # two reductions, no temporaries: the common case
-        finite = np.isfinite(lo) and np.isfinite(hi)
+        finite, abs_max = _abs_max(v)  # one reduction, no temporaries: the common case
         bad = None
         if not finite:
             bad = ~np.isfinite(v)
             out.append(Finding("non_finite", topic, "error", f"{col}: {int(bad.sum())} NaN/inf values",
                                int(bad.sum()), _first_t(t, bad)))
         limit = ranges.get(col)
-        if limit is not None and not (finite and max(hi, -lo) <= limit):
+        if limit is not None and not (finite and abs_max <= limit):
             over = np.abs(v if bad is None else np.where(bad, 0.0, v)) > limit
             if over.any():
                 out.append(Finding("range", topic, "error",
@@ -212,8 +237,13 @@ def _check_stabilizer(df: pd.DataFrame, out: list[Finding]) -> None:
     t = df["t"].to_numpy()
     if "counter" in df and len(df) > 1:
         # uint64 differences modulo 2**64 read as int64 are the signed steps (no int64 copy)
-        d = np.diff(df["counter"].to_numpy()).view(np.int64)
-        d_min, d_max = int(d.min()), int(d.max())  # a counter stepping by 1 everywhere: no masks
+        counter = df["counter"].to_numpy()
+        if counter.dtype.itemsize == 8:
+            d_min, d_max = _step_extremes(counter.view(np.int64))  # stepping by 1 everywhere: no masks
+            d = np.diff(counter).view(np.int64) if d_min < 1 or d_max > 1 else None
+        else:
+            d = np.diff(counter).view(np.int64)
+            d_min, d_max = int(d.min()), int(d.max())
         gaps = d > 1 if d_max > 1 else None
         if gaps is not None:
             dropped = int((d[gaps] - 1).sum())

@@ -120,3 +120,41 @@ def test_esu_info_json_and_text(tmp_path, frames, capsys):
     assert "salvage=True" in capsys.readouterr().err
     assert main(["info", str(tmp_path / "none.mcap")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_single_pass_reductions_match_numpy():
+    """The compiled reductions the checks use agree with numpy on edge cases."""
+    from logging_io.checks import _abs_max, _step_extremes
+
+    rng = np.random.default_rng(5)
+    v = rng.normal(0, 3e-3, 10_001)
+    v[17] = -0.02
+    assert _abs_max(v) == (True, 0.02)
+    assert _abs_max(np.array([-0.0, 0.0])) == (True, 0.0)
+    for bad in (np.nan, np.inf, -np.inf):
+        w = v.copy()
+        w[-1] = bad
+        assert _abs_max(w)[0] is False
+    assert _abs_max(v.astype(np.float32))[0] is True  # other float types: numpy's min/max
+    ns = np.cumsum(rng.integers(150_000, 250_000, 5_000)).astype(np.int64)
+    ns[100] = ns[99] - 7  # a step back
+    d = np.diff(ns)
+    assert _step_extremes(ns) == (int(d.min()), int(d.max()))
+    wrap = np.array([2**63 - 2, -(2**63) + 1, 5], np.int64)  # steps overflow int64: modulo 2**64, as np.diff
+    with np.errstate(over="ignore"):
+        d = np.diff(wrap)
+    assert _step_extremes(wrap) == (int(d.min()), int(d.max()))
+    assert _step_extremes(np.array([3.0, 1.0, 4.0])) == (-2, 3)
+
+
+def test_regular_stream_off_the_nominal_rate(tmp_path):
+    """Every interval equal but twice the nominal period: a gap finding on every interval."""
+    frames = synthetic_frames(1.0, np.random.default_rng(3), start_time_ns=0)
+    stab = {c: v[::2] for c, v in frames[TOPIC_STABILIZER].items()}
+    stab["counter"] = np.arange(len(stab["log_time_ns"]), dtype=np.uint64)
+    p = tmp_path / "half.mcap"
+    with LogWriter(p, {"fs_hz": 5000.0, "source": "simulator", "start_time_ns": 0}) as w:
+        w.write_stabilizer(stab)
+    gap = read_log(p).checks.of_kind("time_gap")
+    n = len(stab["log_time_ns"])
+    assert len(gap) == 1 and gap[0].count == n - 1 and f"{n - 1} gaps" in gap[0].message
