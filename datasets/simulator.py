@@ -39,6 +39,8 @@ SIMULATOR_VERSION = "1.1"  # 1.1: Rayleigh joint damping (alpha M_rr + beta_j K_
 GEAR_NOISE_STANDSTILL = 0.2
 #: joint speed at which the gear noise reaches its full level [rad/s]
 GEAR_NOISE_FULL_SPEED = 0.3
+#: stroke fraction of the phi multisine in open-loop identification (tau: 0.25; see ``_excitation``)
+PHI_STROKE_FRACTION = 0.1
 #: resolution of the stored truth channel [m] and [rad]
 TRUTH_RESOLUTION_M = 2.0**-32
 TRUTH_RESOLUTION_RAD = 2.0**-28
@@ -148,7 +150,12 @@ def _excitation(sc: Scenario, rig: RigConfig, n_total: int) -> tuple[np.ndarray,
         else:
             stroke = rig.stroke_m if dof == "tau" else rig.stroke_m / ra
             limit = 8.0 if dof == "tau" else 8.0 * ra
-            exc = scale_to_limits(exc, nominal.dof(dof), force_limit=limit, stroke_m=stroke, stroke_fraction=0.25)
+            # phi at 10 % of the stroke, tau at 25 %: the sensor plane (hs below the platform centre) turns
+            # with psi, so the tau output holds hs (1 - cos psi) ~ hs psi^2 / 2, a tone at twice the 22 Hz
+            # rotation mode that psi x psi puts on the even (tau) lines; at 25 % it biased |P_tau| by ~4 %
+            # at 44 Hz and sysid fitted an extra pair there. The phi platform mode needs far less (open loop)
+            fraction = 0.25 if dof == "tau" else PHI_STROKE_FRACTION
+            exc = scale_to_limits(exc, nominal.dof(dof), force_limit=limit, stroke_m=stroke, stroke_fraction=fraction)
         forces[dof] = exc.signal[:n_total]
         desc[dof] = exc.description
     kf = rig.force_constant_n_per_a
