@@ -12,13 +12,15 @@ a realistic stabilizing run (quantized signals, zero setpoints) and an incompres
 (random float64 everywhere). Prints rows/s, MB/s (file bytes), peak traced memory of read_log
 against the size of the decoded arrays, and the ratios against the targets (>= 5 M rows/s,
 >= 30x, peak <= 2x decoded). Also timed alone, to show where read_log's time goes: zstd
-decompression of the chunks, allocating and filling arrays of the output's size, and the checks. Usage: ``python benchmarks/bench_ingest.py
-[--minutes 10] [--repeat 3]``.
+decompression of the chunks, allocating and filling arrays of the output's size, and the checks;
+and read_log's first call in a new process, with and without numba's cache of its kernels.
+Usage: ``python benchmarks/bench_ingest.py [--minutes 10] [--repeat 3]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import struct
 import sys
 import tempfile
@@ -97,7 +99,8 @@ def _read_mcap_per_message(path: Path) -> dict[str, np.ndarray]:
 
 
 def _decompress_only(path: Path) -> int:
-    """Read and zstd-decompress every chunk, nothing else: the floor for any reader of the file."""
+    """Read and zstd-decompress every chunk (into one reused buffer, frame checksum verified, as
+    read_log does), nothing else: the floor for any reader of the file."""
     import zstandard
     from mcap.reader import make_reader
 
@@ -105,18 +108,37 @@ def _decompress_only(path: Path) -> int:
     with open(path, "rb") as f:
         chunks = make_reader(f).get_summary().chunk_indexes
         d = zstandard.ZstdDecompressor()
+        out = memoryview(bytearray(max(ci.uncompressed_size for ci in chunks)))
         for ci in chunks:
             f.seek(ci.chunk_start_offset + ci.chunk_length - ci.compressed_size)
-            total += len(d.decompress(f.read(ci.compressed_size), max_output_size=ci.uncompressed_size))
+            reader = d.stream_reader(f.read(ci.compressed_size), read_across_frames=False)
+            total += reader.readinto(out[:ci.uncompressed_size])
+            reader.read(1)  # the end of the frame: zstd checks the checksum
     return total
 
 
 def _write_columns(df) -> None:
-    """Allocate and fill arrays of the decoded frame's dtypes and sizes: what producing the
-    output costs any reader (page faults of fresh memory and the writes), nothing else."""
-    for c in df.columns:
-        a = df[c].to_numpy()
-        np.empty_like(a).fill(0)
+    """Allocate and fill arrays of the decoded frame's dtypes and sizes, all alive at once (so
+    each is fresh memory, as read_log's output is): what producing the output costs any reader
+    (page faults and the writes), nothing else."""
+    cols = [np.empty_like(df[c].to_numpy()) for c in df.columns]
+    for a in cols:
+        a.fill(1)
+
+
+def _first_calls(path: Path) -> tuple[float, float]:
+    """Wall time of ``read_log`` in a new process: with an empty numba cache (the kernels are
+    compiled) and again with the cache that run left (what every later CLI call pays)."""
+    import os
+    import subprocess
+
+    code = ("import time; t = time.perf_counter(); from logging_io import read_log; "
+            f"read_log({str(path)!r}); print(time.perf_counter() - t)")
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        run = [float(subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True,
+                                    text=True).stdout) for _ in range(2)]
+    return run[0], run[1]
 
 
 def _best(fn, repeat: int):
@@ -134,7 +156,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="repetitions of the toolkit read (best is kept)")
     ap.add_argument("--skip-peer", action="store_true", help="do not run the (slow) per-message peer")
     args = ap.parse_args(argv)
+    from logging_io.writer import DEFAULT_ZSTD_LEVEL
+
     warnings.simplefilter("error")  # a clean file must not warn
+    load0 = " ".join(f"{x:.2f}" for x in os.getloadavg())
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for kind in ("realistic", "random"):
@@ -144,7 +169,8 @@ def main(argv=None) -> int:
             t_write = _write(path, frames)
             size = path.stat().st_size
             print(f"{kind} log: {args.minutes:g} min at 5 kHz = {n} stabilizer samples, {size / 1e6:.1f} MB on disk "
-                  f"({size / (n * 132):.0%} of the raw records); LogWriter: {t_write:.2f} s ({n / t_write / 1e6:.2f} M rows/s)")
+                  f"({size / (n * 132):.0%} of the raw records, zstd level {DEFAULT_ZSTD_LEVEL}; message indexes "
+                  f"16 bytes a message); LogWriter: {t_write:.2f} s ({n / t_write / 1e6:.2f} M rows/s)")
             t_ours, df = _best(lambda: _read_toolkit(path), args.repeat)
             decoded = int(sum(df[c].to_numpy().nbytes for c in df.columns))
             for c, v in frames.items():
@@ -164,11 +190,15 @@ def main(argv=None) -> int:
             print(f"  writing the decoded columns  : {t_cols:7.3f} s  (fresh arrays of the output's size, filled once)")
             print(f"  checks alone (run_checks)    : {t_checks:7.3f} s  (on the decoded frame)")
             rest = t_ours - t_floor - t_cols - t_checks
-            print(f"  read_log - the three above   : {rest:7.3f} s  (index handling, header checks, strided copies, t)")
+            print(f"  read_log - the three above   : {rest:7.3f} s  (file reads, index handling, the decode kernel's own work)")
             results[kind] = (t_ours, n, size, peak, decoded)
             print(f"  read_log (vectorised)        : {t_ours:7.3f} s  {n / t_ours / 1e6:7.2f} M rows/s  "
                   f"{size / t_ours / 1e6:8.1f} MB/s   peak {peak / 1e6:.1f} MB = {peak / decoded:.2f} x decoded "
                   f"({decoded / 1e6:.1f} MB)")
+            if kind == "realistic":
+                t_cold, t_cached = _first_calls(path)
+                print(f"  read_log in a new process    : {t_cold:7.3f} s with an empty numba cache (compiling), "
+                      f"{t_cached:.3f} s with the cache (imports included)")
             if kind == "realistic" and not args.skip_peer:
                 t_peer, peer = _best(lambda: _read_mcap_per_message(path), 1)
                 assert len(peer["log_time_ns"]) == n
@@ -186,6 +216,7 @@ def main(argv=None) -> int:
     print(f"  rows/s of read_log              : {n / t_ours / 1e6:7.2f} M   (target >= 5 M; random data: "
           f"{results['random'][1] / results['random'][0] / 1e6:.2f} M)")
     print(f"  peak memory / decoded arrays    : {peak / decoded:7.2f}     (target <= 2)")
+    print(f"  (load average before / after: {load0} / {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     return 0
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from logging_io.modes import Mode
+from logging_io.scatter import COMPILED_MIN_ROWS
 from logging_io.schema import TOPIC_ROBOT, TOPIC_STABILIZER, TOPIC_TRUTH
 
 __all__ = ["Finding", "ChannelStats", "CheckReport", "PLAUSIBLE_RANGES", "run_checks"]
@@ -114,7 +115,7 @@ class CheckReport:
 def _step_extremes(a: np.ndarray) -> tuple[int, int]:
     """``(min, max)`` of ``np.diff(a)`` (length >= 2) without building it (int64: steps modulo
     2**64 read as int64, as ``np.diff`` gives them)."""
-    if a.dtype == np.int64:
+    if a.dtype == np.int64 and a.shape[0] >= COMPILED_MIN_ROWS:
         from logging_io._extremes import step_extremes
 
         lo, hi = step_extremes(a.view(np.uint64))
@@ -126,7 +127,7 @@ def _step_extremes(a: np.ndarray) -> tuple[int, int]:
 def _abs_max(v: np.ndarray) -> tuple[bool, float]:
     """Whether every value of a non-empty float column is finite, and its largest ``|v|``
     (meaningful only when finite)."""
-    if v.dtype == np.float64:
+    if v.dtype == np.float64 and v.shape[0] >= COMPILED_MIN_ROWS:
         from logging_io._extremes import INF_BITS, abs_max_bits
 
         bits = int(abs_max_bits(v.view(np.uint64)))  # |x| as the float's bits with the sign cleared

@@ -194,8 +194,10 @@ def gather_records(buf: np.ndarray, offsets: np.ndarray, schema: MessageSchema, 
         # the channel's records lie back to back: one structured frombuffer, no copy
         out = np.frombuffer(buf, dtype=rec, count=n, offset=first)
     else:
-        if not bool((d > 0).all()):
+        if not bool((d >= rec.itemsize).all()):
             offsets = np.sort(offsets)  # file order (message indexes are usually in it already)
+            if not bool((np.diff(offsets) >= rec.itemsize).all()):
+                raise ChunkDamage(f"message index of channel {channel_id} lists overlapping or repeated offsets")
         # every byte position as the start of a record: a zero-copy, overlapping view of opaque
         # records (a void gather is a plain memcpy per row, ~8x faster than a structured one)
         view = np.ndarray(shape=(buf.size - rec.itemsize + 1,), dtype=np.dtype(f"V{rec.itemsize}"),

@@ -44,6 +44,7 @@ from logging_io.errors import (
 )
 from logging_io.log import ChannelInfo, Log
 from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD, check_schema_version, decode_record
+from logging_io.scatter import COMPILED_MIN_ROWS
 from logging_io.scan import FilePlan, Loss, read_chunk_data, scan_indexed, scan_linear
 from logging_io.schema import (
     MESSAGE_ENCODING,
@@ -162,6 +163,7 @@ class _Decoder:
         self.schema_cols: dict[int, SchemaCollector] = {}
         self.raw_cols: dict[int, RawCollector] = {}
         self.counts = counts
+        self.compiled = sum(counts.values()) >= COMPILED_MIN_ROWS  # else numba's start-up outweighs its gain
         self.malformed: dict[int, int] = {}  # channel id -> messages that do not fit their schema
         self._record_size: dict[int, int] = {}  # channel id -> bytes of one ESU message record
 
@@ -211,7 +213,7 @@ class _Decoder:
                 if kind is None:
                     continue
                 work.append((cid, kind, entries))
-            if all(isinstance(k, MessageSchema) for _, k, _ in work):
+            if self.compiled and all(isinstance(k, MessageSchema) for _, k, _ in work):
                 # validate everything first so a damaged chunk adds nothing: rows are staged
                 # (checked and decoded in one compiled pass per channel), counted only when
                 # every channel of the chunk passed
@@ -230,6 +232,7 @@ class _Decoder:
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
                     self._walk(buf)
                     return
+            if all(isinstance(k, MessageSchema) for _, k, _ in work):
                 try:
                     pulled = [(cid, k, gather_records(buf, e["offset"], k, cid)) for cid, k, e in work]
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine

@@ -12,7 +12,10 @@ patterns (NaN payloads included). Derived columns::
     stamp_ns = int64(sec) * 1_000_000_000 + nanosec          [ns]   (sec: int32, nanosec: uint32)
 
 The numba kernel is compiled on first use and cached on disk (``cache=True``), so only the
-first call after an install pays the compile time; :mod:`numba` is imported only then too.
+first call after an install pays the compile time; :mod:`numba` is imported only then too. Even
+from the cache, the first compiled call in a process costs about 0.5 s (numba's start-up), more
+than the compiled pass saves on a short log, so reads of fewer than :data:`COMPILED_MIN_ROWS`
+messages (and checks of shorter columns) keep to the numpy path.
 """
 
 from __future__ import annotations
@@ -24,7 +27,10 @@ import numpy as np
 
 from logging_io.schema import CDR_HEADER, MessageSchema
 
-__all__ = ["OK", "NOT_IN_ORDER", "OUT_OF_RANGE", "BAD_HEADER", "FieldLayout", "field_layout", "scatter_records"]
+__all__ = ["COMPILED_MIN_ROWS", "OK", "NOT_IN_ORDER", "OUT_OF_RANGE", "BAD_HEADER", "FieldLayout", "field_layout", "scatter_records"]
+
+#: Fewest messages in a read (and rows in a checked column) for the compiled paths; 100 s at 5 kHz.
+COMPILED_MIN_ROWS = 500_000
 
 #: Kernel status codes (first element of its result).
 OK, NOT_IN_ORDER, OUT_OF_RANGE, BAD_HEADER = 0, 1, 2, 3

@@ -122,9 +122,13 @@ def test_esu_info_json_and_text(tmp_path, frames, capsys):
     assert "not found" in capsys.readouterr().err
 
 
-def test_single_pass_reductions_match_numpy():
+@pytest.mark.parametrize("threshold", [0, 2**62], ids=["compiled", "numpy"])
+def test_single_pass_reductions_match_numpy(threshold, monkeypatch):
     """The compiled reductions the checks use agree with numpy on edge cases."""
+    import logging_io.checks
     from logging_io.checks import _abs_max, _step_extremes
+
+    monkeypatch.setattr(logging_io.checks, "COMPILED_MIN_ROWS", threshold)
 
     rng = np.random.default_rng(5)
     v = rng.normal(0, 3e-3, 10_001)

@@ -3,6 +3,8 @@ and the writer's zstd level."""
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 import pytest
 import zstandard
@@ -84,8 +86,11 @@ def test_stage_refuses_what_gather_refuses():
     col = SchemaCollector(schema, recs.shape[0], T0)
     with pytest.raises(ChunkDamage, match="past the end"):
         col.stage(buf, np.r_[offsets[:-1], offsets[-1] + np.uint64(1)], 3, 0, 2**64)
-    with pytest.raises(ChunkDamage, match="overlapping or repeated"):
-        col.stage(buf, np.r_[offsets[:5], offsets[4:10]], 3, 0, 2**64)
+    for overlapping in (np.r_[offsets[:5], offsets[4:10]], np.r_[offsets[:5], offsets[5:10] - np.uint64(1)]):
+        with pytest.raises(ChunkDamage, match="overlapping or repeated"):
+            col.stage(buf, overlapping, 3, 0, 2**64)
+        with pytest.raises(ChunkDamage, match="overlapping or repeated"):
+            gather_records(buf, overlapping, schema, 3)
     with pytest.raises(ChunkDamage, match="message 0 of channel 9 is not"):
         col.stage(buf, offsets, 9, 0, 2**64)  # wrong channel id
     for at, what in ((0, "opcode"), (1, "length"), (31, "CDR header")):
@@ -122,3 +127,94 @@ def test_writer_zstd_level(tmp_path):
     for bad in (23, -101, 2.0, True, "3"):
         with pytest.raises(LogArgumentError, match="zstd_level"):
             LogWriter(tmp_path / "x.mcap", cfg, zstd_level=bad).open()
+
+
+def _read_both_ways(path, monkeypatch, **kw):
+    """read_log with the compiled paths forced on and off (the threshold at 0 and out of reach)."""
+    import warnings
+
+    import logging_io.checks
+    import logging_io.reader
+
+    out = []
+    for threshold in (0, 2**62):
+        monkeypatch.setattr(logging_io.reader, "COMPILED_MIN_ROWS", threshold)
+        monkeypatch.setattr(logging_io.checks, "COMPILED_MIN_ROWS", threshold)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                out.append(read_log(path, **kw))
+            except Exception as exc:  # noqa: BLE001 - both ways must fail alike
+                out.append(f"{type(exc).__name__}: {exc}")
+    return out
+
+
+def _assert_same(a, b):
+    if isinstance(a, str) or isinstance(b, str):
+        assert a == b
+        return
+    assert list(a.topics) == list(b.topics)
+    for topic in a.topics:
+        x, y = a.topics[topic], b.topics[topic]
+        assert list(x.columns) == list(y.columns) and len(x) == len(y), topic
+        for c in x.columns:
+            if x[c].dtype != object:
+                assert x[c].to_numpy().tobytes() == y[c].to_numpy().tobytes(), (topic, c)
+    assert a.checks == b.checks
+
+
+@pytest.fixture(scope="module")
+def three_channel_log(tmp_path_factory):
+    """2 s, all three channels interleaved in 0.25 s blocks, 32 KiB chunks; path and chunk layout."""
+    from mcap.reader import make_reader
+
+    path = tmp_path_factory.mktemp("scatter") / "run.mcap"
+    frames = synthetic_frames(2.0, np.random.default_rng(8), start_time_ns=T0)
+    with LogWriter(path, {"fs_hz": 5000.0, "source": "simulator", "start_time_ns": T0}, chunk_size=32 * 1024) as w:
+        for k in range(8):
+            lo, hi = T0 + k * 250_000_000, T0 + (k + 1) * 250_000_000
+            for topic, write in ((TOPIC_STABILIZER, w.write_stabilizer), ("/esu/truth", w.write_truth),
+                                 ("/robot/state", w.write_robot_state)):
+                fr = frames[topic]
+                sel = (fr["log_time_ns"] >= lo) & (fr["log_time_ns"] < hi)
+                write({c: v[sel] for c, v in fr.items()})
+    with open(path, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    return path, chunks
+
+
+@pytest.mark.parametrize("kw", [{}, {"start": 0.3, "end": 1.7}, {"topics": ["/robot/state"]}, {"use_index": False}],
+                         ids=["all", "window", "topic", "linear"])
+def test_compiled_and_numpy_paths_agree(three_channel_log, monkeypatch, kw):
+    path, _ = three_channel_log
+    a, b = _read_both_ways(path, monkeypatch, **kw)
+    _assert_same(a, b)
+    assert a.checks.ok and all(len(df) > 0 for df in a.topics.values())
+
+
+def test_compiled_and_numpy_paths_agree_on_damage(three_channel_log, tmp_path, monkeypatch):
+    path, chunks = three_channel_log
+    data = path.read_bytes()
+    rng = np.random.default_rng(11)
+    cases = {}
+    ci = chunks[3]
+    # a flipped byte inside one chunk's compressed records
+    bad = bytearray(data)
+    bad[ci.chunk_start_offset + ci.chunk_length - ci.compressed_size // 2] ^= 0x20
+    cases["chunk"] = bad
+    # a message index entry pointing one record too far: the records themselves are intact
+    bad = bytearray(data)
+    off = min(ci.message_index_offsets.values()) + 9 + 6 + 8  # first entry's offset field
+    (o,) = struct.unpack_from("<Q", bad, off)
+    struct.pack_into("<Q", bad, off, o + 132)
+    cases["index"] = bad
+    cases["cut"] = data[: chunks[-2].chunk_start_offset + 100]
+    for k in range(12):
+        bad = bytearray(data)
+        bad[int(rng.integers(0, len(data)))] ^= 1 << int(rng.integers(0, 8))
+        cases[f"flip{k}"] = bad
+    for name, blob in cases.items():
+        p = tmp_path / f"{name}.mcap"
+        p.write_bytes(bytes(blob))
+        a, b = _read_both_ways(p, monkeypatch)
+        _assert_same(a, b)
