@@ -355,6 +355,7 @@ def read_log(
         # one decompression buffer, reused chunk after chunk (each chunk is copied out before the next)
         # (at most 16 MiB up front: a larger chunk gets its own buffer once its zstd frame confirms its size)
         scratch = bytearray(min(max((r.uncompressed_size for r in plan.chunks), default=0), 16 << 20))
+        packed = bytearray(min(max((r.compressed_size + 128 for r in plan.chunks), default=0), 16 << 20))
         for _, is_msg, item in sorted(items, key=lambda x: x[0]):
             if is_msg:
                 decoder.loose(item)
@@ -366,7 +367,7 @@ def read_log(
                     and not any(channels.kind(c) for c in ref.message_index)):
                 continue  # no wanted channel in this chunk: do not even decompress it
             try:
-                buf = decompress(ref, read_chunk_data(f, ref), max_chunk_bytes, scratch)
+                buf = decompress(ref, read_chunk_data(f, ref, packed), max_chunk_bytes, scratch)
                 decoder.chunk(buf, ref)
             except (ChunkDamage, LogSizeError) as exc:
                 if isinstance(exc, LogSizeError) and not salvage:

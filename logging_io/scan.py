@@ -63,8 +63,14 @@ def _check_magic(f: BinaryIO, size: int) -> None:
         )
 
 
-def read_chunk_data(f: BinaryIO, ref: ChunkRef) -> bytes:
+def read_chunk_data(f: BinaryIO, ref: ChunkRef, out: bytearray | None = None) -> bytes | memoryview:
     """The compressed records of an indexed chunk, after checking its record header.
+
+    Parameters
+    ----------
+    out : bytearray, optional
+        A reusable buffer: the chunk record is read into it with one ``readinto`` (a new buffer
+        is used when it is too small) and a view of it is returned, valid until it is used again.
 
     Raises
     ------
@@ -73,21 +79,31 @@ def read_chunk_data(f: BinaryIO, ref: ChunkRef) -> bytes:
     """
     if ref.data is not None:
         return ref.data
+    comp = ref.compression.encode()
+    # opcode u8, length u64, start/end time u64, uncompressed size u64, crc u32, compression
+    # (u32 length + text), records (u64 length + bytes): one read of all of it
+    head = 9 + 8 + 8 + 8 + 4 + 4 + len(comp) + 8
+    total = head + ref.compressed_size
     f.seek(ref.file_offset)
-    head = f.read(9 + 8 + 8 + 8 + 4 + 4)
-    if len(head) < 41:
+    if out is not None and len(out) >= total:
+        mv = memoryview(out)[:total]
+        got = f.readinto(mv)
+        rec: bytes | memoryview = mv[:got]
+    else:
+        rec = f.read(total)
+    if len(rec) < 41:
         raise ChunkDamage("chunk record cut off")
-    opcode, _length, t0, t1, usize, crc, clen = struct.unpack("<BQQQQII", head)
+    opcode, _length, t0, t1, usize, crc, clen = struct.unpack_from("<BQQQQII", rec, 0)
     if opcode != 0x06 or (t0, t1, usize, crc) != (ref.start_time, ref.end_time, ref.uncompressed_size, ref.uncompressed_crc) or clen > 64:
         raise ChunkDamage("chunk record header does not match the chunk index")
-    comp = f.read(clen).decode("utf-8", "replace")
-    (rlen,) = struct.unpack("<Q", f.read(8))
-    if comp != ref.compression or rlen != ref.compressed_size:
+    if clen != len(comp) or len(rec) < head or bytes(rec[41:41 + clen]) != comp:
         raise ChunkDamage("chunk record header does not match the chunk index")
-    data = f.read(rlen)
-    if len(data) != rlen:
+    (rlen,) = struct.unpack_from("<Q", rec, 41 + clen)
+    if rlen != ref.compressed_size:
+        raise ChunkDamage("chunk record header does not match the chunk index")
+    if len(rec) < total:
         raise ChunkDamage("chunk records cut off by the end of the file")
-    return data
+    return rec[head:]
 
 
 def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
