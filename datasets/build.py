@@ -17,10 +17,15 @@ from typing import Callable, Sequence
 
 from datasets.registry import DATA_DIR, MANIFEST_SCHEMA_VERSION, DatasetInfo, read_manifest
 
-__all__ = ["BUILD", "TRUTH_SEED", "build", "main"]
+__all__ = ["BUILD", "TRUTH_SEED", "SHIPPED_ZSTD_LEVEL", "build", "main"]
 
 #: the rig of all shipped datasets
 TRUTH_SEED = 2026
+
+#: zstd level of the shipped files, fixed here so their size does not follow ``LogWriter``'s default
+#: (tuned for fast reading of long logs: level -2 made these files ~4 % larger than level 3). They are
+#: written once and must stay <= 30 MB in total; level 9 is 3 % smaller than 3 and decompresses as fast.
+SHIPPED_ZSTD_LEVEL = 9
 
 #: dataset name -> (scenario, noise seed)
 BUILD: dict[str, tuple[str, int]] = {
@@ -65,7 +70,7 @@ def build(names: Sequence[str] | None = None, out_dir: Path = DATA_DIR,
         if progress:
             progress(f"{n}: simulating {scenario} (seed {seed}, truth seed {TRUTH_SEED})")
         res = simulate(scenario, seed, truth_seed=TRUTH_SEED)
-        f = res.write(out_dir / f"{n}.mcap")
+        f = res.write(out_dir / f"{n}.mcap", zstd_level=SHIPPED_ZSTD_LEVEL)
         sc = get_scenario(scenario)
         entries[n] = DatasetInfo(
             name=n, file=f.name, scenario=scenario, seed=seed, truth_seed=TRUTH_SEED, duration_s=sc.duration_s,

@@ -69,12 +69,16 @@ class SimResult:
     truth: dict
     states: np.ndarray = field(repr=False)
 
-    def write(self, path: str | Path) -> Path:
-        """Write the run as an ESU MCAP log through :class:`logging_io.LogWriter`."""
+    def write(self, path: str | Path, *, zstd_level: int | None = None) -> Path:
+        """Write the run as an ESU MCAP log through :class:`logging_io.LogWriter`.
+
+        ``zstd_level`` sets the chunk compression (default: the writer's own default).
+        """
         from logging_io import LogWriter
 
         path = Path(path)
-        with LogWriter(path, self.config, self.truth) as w:
+        kwargs = {} if zstd_level is None else {"zstd_level": int(zstd_level)}
+        with LogWriter(path, self.config, self.truth, **kwargs) as w:
             w.write_stabilizer(self.stabilizer)
             w.write_robot_state(self.robot)
             w.write_truth(self.truth_samples)
