@@ -106,7 +106,13 @@ def test_reference_runs_drop_tilt_and_vibrate(logs):
     hp = f - np.convolve(f, np.ones(250) / 250, mode="same")  # remove the slow sag (50 ms mean)
     quiet = np.std(hp[(t > 0.1) & (t < 0.45)])
     start = np.std(hp[(t > 0.55) & (t < 1.0)])
-    assert start > 20 * quiet and start > 2e-5  # vibration excited by the velocity step at 0.5 s
+    assert start > 20 * quiet  # vibration excited by the velocity step at 0.5 s (nominal 36x, ~20 um rms)
+    # ... at one of the robot's modes of the start pose (the truth): 25 Hz, mode 2 at x = 0.5 m
+    w = (t > 0.55) & (t < 1.0)
+    spec = np.abs(np.fft.rfft(hp[w] * np.hanning(w.sum()), n=1 << 16))
+    f_peak = np.fft.rfftfreq(1 << 16, t[1] - t[0])[np.argmax(spec)]
+    f_modes = np.asarray(logs("push_reference").truth["robot_modes"]["f_hz"])
+    assert np.min(np.abs(f_modes - f_peak)) < 1.0, (f_peak, f_modes)
     before = f[(t > 3.85) & (t < 3.95)].mean()
     during = f[(t > 4.15) & (t < 4.25)].mean()
     assert before - during > 1e-4  # the 40 N push on the elbow lowers the tool by > 100 um

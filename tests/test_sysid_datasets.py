@@ -108,10 +108,11 @@ def test_pose_runs_show_the_robot_pair_moving_as_in_the_truth():
 
 def test_closed_loop_rerun_with_a_wider_band_and_other_noise_finds_both_pairs():
     """The shipped closed-loop rig (truth seed, controller) re-run in memory with a 4-60 Hz multisine and
-    another noise seed. The one-pair fit there is a trap (a "pair" at 21.9/22.3 Hz correcting the
-    platform); growing only the best lower-order fit at its largest residual peak stayed in it (tau f
-    0.87 % off, one pair, chi2 630 vs 172 at the truth basin). Growth from several peaks and fits finds
-    both pairs."""
+    another noise seed. On the earlier rig (two observable tau pairs at pose b) the one-pair fit there was
+    a trap (a "pair" at 21.9/22.3 Hz correcting the platform); growing only the best lower-order fit at
+    its largest residual peak stayed in it (tau f 0.87 % off, one pair, chi2 630 vs 172 at the truth
+    basin). Growth from several peaks and fits finds every observable pair (the rig of schema 1.2 has
+    one at pose b: its second mode, 27.8 Hz, barely moves the tool's tau)."""
     import dataclasses
 
     from controller import ControllerConfig
@@ -126,4 +127,4 @@ def test_closed_loop_rerun_with_a_wider_band_and_other_noise_finds_both_pairs():
         pid = identify_log(run, name="rerun")
     bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
     assert not bad, bad
-    assert len(pid.model_.tau.robot_pairs) == len(observable_pairs(truth.tau)) == 2, pid.dof_["tau"].order_reason_
+    assert len(pid.model_.tau.robot_pairs) == len(observable_pairs(truth.tau)), pid.dof_["tau"].order_reason_
