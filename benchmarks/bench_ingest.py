@@ -63,13 +63,13 @@ def _frames(minutes: float, kind: str) -> dict[str, np.ndarray]:
     return frames
 
 
-def _write(path: Path, frames: dict[str, np.ndarray]) -> float:
+def _write(path: Path, frames: dict[str, np.ndarray], **kw) -> float:
     from logging_io import LogWriter
 
     n = len(frames["log_time_ns"])
     block = 5000  # 1 s blocks, as a recorder hands them over
     t = time.perf_counter()
-    with LogWriter(path, {"fs_hz": 5000.0, "source": "simulator", "start_time_ns": 0}) as w:
+    with LogWriter(path, {"fs_hz": 5000.0, "source": "simulator", "start_time_ns": 0}, **kw) as w:
         for k in range(0, n, block):
             w.write_stabilizer({c: v[k:k + block] for c, v in frames.items()})
     return time.perf_counter() - t
@@ -79,6 +79,20 @@ def _read_toolkit(path: Path):
     from logging_io import read_log
 
     return read_log(path, topics=["/esu/stabilizer"]).stabilizer
+
+
+def _read_previous_way(path: Path):
+    """read_log with the compiled decode and checks switched off (the numpy gather and
+    field-by-field copies the reader used before them)."""
+    import logging_io.checks
+    import logging_io.reader
+
+    saved = logging_io.reader.COMPILED_MIN_ROWS, logging_io.checks.COMPILED_MIN_ROWS
+    logging_io.reader.COMPILED_MIN_ROWS = logging_io.checks.COMPILED_MIN_ROWS = 2**62
+    try:
+        return _read_toolkit(path)
+    finally:
+        logging_io.reader.COMPILED_MIN_ROWS, logging_io.checks.COMPILED_MIN_ROWS = saved
 
 
 def _read_mcap_per_message(path: Path) -> dict[str, np.ndarray]:
@@ -196,6 +210,16 @@ def main(argv=None) -> int:
                   f"{size / t_ours / 1e6:8.1f} MB/s   peak {peak / 1e6:.1f} MB = {peak / decoded:.2f} x decoded "
                   f"({decoded / 1e6:.1f} MB)")
             if kind == "realistic":
+                # the previous configuration in the same run: zstd level 3 chunks, numpy paths
+                old = Path(tmp) / "ingest_level3.mcap"
+                t_write3 = _write(old, frames, zstd_level=3)
+                t_prev, prev = _best(lambda: _read_previous_way(old), args.repeat)
+                assert all(np.array_equal(prev[c].to_numpy(), v) for c, v in frames.items())
+                del prev
+                t_floor3, _ = _best(lambda: _decompress_only(old), args.repeat)
+                print(f"  same log at zstd level 3, numpy paths (the previous reader): {old.stat().st_size / 1e6:.1f} MB, "
+                      f"LogWriter {t_write3:.2f} s; read_log {t_prev:.3f} s = {n / t_prev / 1e6:.2f} M rows/s, "
+                      f"decompression alone {t_floor3:.3f} s: now {t_prev / t_ours:.2f} x faster")
                 t_cold, t_cached = _first_calls(path)
                 print(f"  read_log in a new process    : {t_cold:7.3f} s with an empty numba cache (compiling), "
                       f"{t_cached:.3f} s with the cache (imports included)")
