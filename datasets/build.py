@@ -48,7 +48,10 @@ def _sha256(p: Path) -> str:
 
 def build(names: Sequence[str] | None = None, out_dir: Path = DATA_DIR,
           progress: Callable[[str], None] | None = None) -> list[DatasetInfo]:
-    """Simulate and write the datasets ``names`` (default all) and update the manifest in ``out_dir``."""
+    """Simulate and write the datasets ``names`` (default all) and update the manifest in ``out_dir``.
+
+    Returns every entry of the updated manifest (the ones built and the ones kept), in :data:`BUILD` order.
+    """
     from datasets.scenarios import get_scenario
     from datasets.simulator import simulate
 
@@ -96,8 +99,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", metavar="NAME", help="build only these datasets")
     ap.add_argument("--out", type=Path, default=DATA_DIR, help="output directory (default: the package data)")
     args = ap.parse_args(argv)
-    built = build(args.only, args.out, progress=lambda m: print(m, file=sys.stderr, flush=True))
-    print(f"{len(built)} datasets, {sum(e.size_bytes for e in built) / 1e6:.1f} MB in {args.out}")
+    listed = build(args.only, args.out, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    n_built = len(args.only) if args.only else len(listed)
+    print(f"built {n_built}; manifest: {len(listed)} datasets, {sum(e.size_bytes for e in listed) / 1e6:.1f} MB "
+          f"in {args.out}")
     return 0
 
 

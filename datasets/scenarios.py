@@ -93,12 +93,27 @@ _X0, _X1 = PATH_X_M
 _FAST = Trajectory(_X0, (Move(_X1, 1.0, "min_jerk", 0.6), Move(_X0, 1.0, "min_jerk", 0.6)), t_start_s=0.5)
 _SLOW = Trajectory(0.88, (Move(0.96, 0.03, "min_jerk", 0.25),), t_start_s=0.25)
 _FAST_CONST = Trajectory(_X0, (Move(_X1, 1.0, "constant", 0.6), Move(_X0, 1.0, "constant", 0.6)), t_start_s=0.5)
-_PUSH = Trajectory(_X0, (Move(_X1, 0.1, "constant", 1.5),), t_start_s=0.5)
+# the push run stops at pose b (0.78 m, where the identification runs stand) and is pushed standing there:
+# the stroke budget (+-2.5 mm hard stops) is mostly the quasi-static sag relative to the start pose. Moving on to
+# full stretch (1.0 m, the old end point) put the 0.1 m/s stop and the push on top of ~1.5 mm of sag: 2.38 mm
+# of stroke on the soft corner of the truth ranges even with no push, and 9 of 12 drawn rigs hit the stops
+# with 40 N (benchmarks/datasets_stroke_margin.py). Move 0.5 -> 3.3 s, standing 3.3 -> 7 s, push 4 -> 6 s.
+_PUSH_X1 = POSES["b"]
+_PUSH_FORCE_N = 40.0
+_PUSH = Trajectory(_X0, (Move(_PUSH_X1, 0.1, "constant", 7.0 - 0.5 - (_PUSH_X1 - _X0) / 0.1),), t_start_s=0.5)
 
 
 def _horizontal(speed: str, traj: Trajectory, mode: str, what: str) -> Scenario:
     return Scenario(f"horizontal_{speed}_{'reference' if mode == 'blocked' else 'stabilized'}", mode,
                     round(traj.duration_s, 3), trajectory=traj, description=what)
+
+
+def _push(mode: str, what: str) -> Scenario:
+    return Scenario(f"push_{'reference' if mode == 'blocked' else 'stabilized'}", mode, 7.0, trajectory=_PUSH,
+                    push_force_n=_PUSH_FORCE_N,
+                    description=f"0.1 m/s constant-velocity move (high jerk at start and stop) {_X0:.2f} -> "
+                                f"{_PUSH_X1:.2f} m (pose b), {_PUSH_FORCE_N:g} N push on the elbow 4-6 s while "
+                                f"standing there, {what}")
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -128,10 +143,8 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("horizontal_1mps_constant_stabilized", "stabilizing", round(_FAST_CONST.duration_s, 3),
                  trajectory=_FAST_CONST,
                  description="1 m/s constant velocity (velocity steps: high jerk) forward and backward, stabilized"),
-        Scenario("push_reference", "blocked", 7.0, trajectory=_PUSH, push_force_n=40.0,
-                 description="0.1 m/s constant-velocity move (high jerk at start and stop), 40 N push on the elbow 4-6 s, springs blocked"),
-        Scenario("push_stabilized", "stabilizing", 7.0, trajectory=_PUSH, push_force_n=40.0,
-                 description="0.1 m/s constant-velocity move (high jerk at start and stop), 40 N push on the elbow 4-6 s, stabilized"),
+        _push("blocked", "springs blocked"),
+        _push("stabilizing", "stabilized"),
         Scenario("standstill_off", "off", 2.0, pose="b", description="robot standing at pose b, unit off (free platform)"),
     ]
 }

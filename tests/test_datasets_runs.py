@@ -2,20 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 
 import numpy as np
 import pytest
+import scipy.optimize
 
 import datasets
 from datasets import Scenario, simulate
+from datasets import _kernel as K
+from datasets import physics as ph
 from datasets.build import BUILD, TRUTH_SEED
+from datasets.kinematics import POSES, pose_q
 from esu.cli.main import main
 
 REQUIRED = ["ident_open_pose_a", "ident_open_pose_b", "ident_open_pose_c", "ident_closed_loop",
             "horizontal_003mps_reference", "horizontal_003mps_stabilized", "horizontal_1mps_reference",
             "horizontal_1mps_stabilized", "push_reference", "push_stabilized"]
+STABILIZED = ["horizontal_003mps_stabilized", "horizontal_1mps_stabilized", "push_stabilized"]
+#: the stabilized runs must keep >= 0.5 mm (20 % of the +-2.5 mm stroke) clear of the hard stops
+STROKE_BOUND_M = 2.0e-3
 
 
 @pytest.fixture(scope="module")
@@ -113,9 +121,42 @@ def test_reference_runs_drop_tilt_and_vibrate(logs):
     f_peak = np.fft.rfftfreq(1 << 16, t[1] - t[0])[np.argmax(spec)]
     f_modes = np.asarray(logs("push_reference").truth["robot_modes"]["f_hz"])
     assert np.min(np.abs(f_modes - f_peak)) < 1.0, (f_peak, f_modes)
-    before = f[(t > 3.85) & (t < 3.95)].mean()
-    during = f[(t > 4.15) & (t < 4.25)].mean()
+    # standing at the move's end (pose b) from 3.3 s, pushed 4-6 s: the logged flange sits on the model's
+    # static equilibria (without and with the push; the stop's ringing averages out over 0.2 s / 0.9 s)
+    cfg = logs("push_reference").config
+    truth = datasets.TruthParams.from_dict(logs("push_reference").truth["params"])
+    p = ph.pack_params(truth, datasets.RigConfig.from_dict(cfg["rig"]), blocked=True)
+    x_end = cfg["scenario_settings"]["trajectory"]["moves"][-1]["x_end_m"]
+    push_n = cfg["scenario_settings"]["push_force_n"]
+    assert x_end == POSES["b"] and push_n > 0
+    start, stand, pushed = (_static_flange_tau(pose_q(x), p, F) for x, F in ((0.5, 0.0), (x_end, 0.0), (x_end, push_n)))
+    before = f[(t >= 3.8) & (t < 4.0)].mean()
+    during = f[(t >= 5.0) & (t < 5.9)].mean()
+    np.testing.assert_allclose(before, stand - start, rtol=0.02)  # the sag retracted -> pose b (~0.69 mm)
+    np.testing.assert_allclose(before - during, stand - pushed, rtol=0.02)  # the push alone (~0.2 mm)
     assert before - during > 1e-4  # the 40 N push on the elbow lowers the tool by > 100 um
+
+
+def _static_flange_tau(q_cmd: np.ndarray, p: np.ndarray, push_n: float) -> float:
+    """Height of the rigid tool's sensor midpoint [m] at the static equilibrium of the blocked model
+    (``p``) holding ``q_cmd`` (3,) [rad] with ``push_n`` [N] down on the elbow: zero acceleration of
+    links and motors with the robot's gravity feedforward, solved on the kernel's own dynamics."""
+    u = np.zeros(K.NU)
+    u[0:3] = q_cmd
+    u[6:9] = ph.rigid_feedforward(q_cmd[None, :], np.zeros((1, 3)), np.zeros((1, 3)), p)[0]
+    u[12] = push_n
+    idx = np.array([0, 1, 2, 5, 6, 7])  # link and motor angles (the unit is blocked)
+    x, dx = np.zeros(K.NX), np.zeros(K.NX)
+
+    def resid(z: np.ndarray) -> np.ndarray:
+        x[idx] = z
+        K.accel(x, u, p, dx)
+        return dx[idx + 8].copy()
+
+    sol = scipy.optimize.root(resid, np.r_[q_cmd, q_cmd], method="hybr", options={"xtol": 1e-13})
+    assert sol.success and np.max(np.abs(resid(sol.x))) < 1e-9
+    yl, yr = K.sensor_points(x[0:5], p, True)
+    return (yl + yr) / 2
 
 
 def _max_abs(log, t0=0.0):
@@ -137,9 +178,9 @@ def test_stabilized_push_run(logs):
     log = logs("push_stabilized")
     e_all, _ = _max_abs(log)
     e_late, _ = _max_abs(log, 1.5)
-    # the 0.1 m/s velocity step at 0.5 s excites ~0.4 mm at the 14-16 Hz robot modes; the
-    # rejection tuning (controller.tune default) attenuates them ~76x there (the paper's fixed
-    # choices: ~10x, which peaked at 53 um), so the whole run stays within 20 um
+    # the 0.1 m/s velocity steps (start at 0.5 s, stop at pose b at 3.3 s) and the 40 N push (4-6 s)
+    # shake the flange; the rejection tuning (controller.tune default) attenuates the 12-16.5 Hz robot
+    # motion ~76x, so the whole run stays within 20 um
     assert e_late < 20e-6
     assert e_all < 20e-6
 
@@ -234,14 +275,47 @@ def test_cli_controller_option_runs_the_logged_stabilizer(tmp_path):
     assert main(["simulate", "horizontal_1mps_stabilized", "-o", str(out), "--controller", str(tmp_path / "x.json")]) == 2
 
 
-@pytest.mark.parametrize("seed", [0, 4])
-def test_nominally_tuned_stabilizer_holds_20_um_on_other_drawn_rigs(logs, seed):
-    """Robustness over the truth ranges: the same controller on rigs drawn from other seeds."""
+@pytest.mark.parametrize("name", STABILIZED)
+def test_stabilized_shipped_runs_stay_clear_of_the_stops(logs, name):
+    """Stroke of the shipped stabilized runs (truth summary) < 2.0 mm, and the logged truth says the same."""
+    stroke = datasets.info(name).truth["summary"]["stroke_max_m"]
+    assert 0 < stroke < STROKE_BOUND_M < datasets.RigConfig().stroke_m
+    # the platform's travel relative to the housing: true tool minus rigidly attached tool, at the
+    # actuator points (r_a); the summary takes it from the simulator state (|s| + r_a |psi|)
+    log = logs(name)
+    tr = log.truth_samples
+    s = tr["e_tau"].to_numpy() + tr["flange_tau"].to_numpy()
+    psi = tr["e_phi"].to_numpy() + tr["flange_phi"].to_numpy()
+    from_log = np.max(np.abs(s) + log.config["actuator_arm_m"] * np.abs(psi))
+    assert abs(from_log - stroke) < 1e-6
+
+
+def _soft_joints() -> datasets.TruthParams:
+    """Nominal truth with every joint stiffness and joint damper at the low end of its documented range
+    (the most sag, the least damping the ranges allow)."""
+    low = {n: datasets.PARAM_RANGES[n] for n in ("joint_stiffness_nm_per_rad", "joint_damping_s",
+                                                 "joint_damping_alpha_per_s")}
+    return dataclasses.replace(datasets.TruthParams.nominal(), **{
+        n: tuple(lo * v for v in nom) if isinstance(nom, tuple) else lo * nom for n, (nom, lo, *_) in low.items()})
+
+
+# horizontal_1mps_stabilized is the worst case over 12 drawn rigs and the soft corner (1.59-1.91 mm,
+# soft 1.96 mm; push_stabilized 1.08-1.31 mm: benchmarks/datasets_stroke_margin.py); 2.3 s covers its
+# stroke peak (~2.1 s, the way back starting at full stretch), 6.2 s the push and its release
+@pytest.mark.parametrize("name, seed, duration_s", [
+    ("horizontal_1mps_stabilized", 0, 2.3), ("horizontal_1mps_stabilized", 4, 2.3),
+    ("horizontal_1mps_stabilized", 10, 2.3), ("horizontal_1mps_stabilized", "soft", 2.3),
+    ("push_stabilized", "soft", 6.2)])
+def test_nominally_tuned_stabilizer_holds_20_um_clear_of_the_stops_on_drawn_rigs(logs, name, seed, duration_s):
+    """Robustness over the truth ranges: the same controller on rigs drawn from other seeds and on the
+    soft corner of the ranges keeps the tool within 20 um and the platform >= 0.5 mm off its stops."""
     from controller import ControllerConfig
 
     cfg = ControllerConfig.from_dict(logs("horizontal_1mps_stabilized").config["controller"])
-    res = simulate("horizontal_1mps_stabilized", seed, controller_config=cfg, duration_s=1.3)
+    truth = _soft_joints() if seed == "soft" else None
+    res = simulate(name, 0 if seed == "soft" else seed, truth=truth, controller_config=cfg, duration_s=duration_s)
     e = res.truth_samples["e_tau"].to_numpy()
     flange = res.truth_samples["flange_tau"].to_numpy()
     assert np.max(np.abs(flange)) > 2e-4  # the arm really moved and sagged
     assert np.max(np.abs(e)) < 20e-6
+    assert res.truth["summary"]["stroke_max_m"] < STROKE_BOUND_M
