@@ -13,7 +13,7 @@ patterns (NaN payloads included). Derived columns::
 
 The numba kernel is compiled on first use and cached on disk (``cache=True``), so only the
 first call after an install pays the compile time; :mod:`numba` is imported only then too. Even
-from the cache, the first compiled call in a process costs about 0.5 s (numba's start-up), more
+from the cache, the first compiled call in a process costs 0.5-0.8 s (numba's start-up), more
 than the compiled pass saves on a short log, so reads of fewer than :data:`COMPILED_MIN_ROWS`
 messages (and checks of shorter columns) keep to the numpy path.
 """
@@ -51,6 +51,10 @@ class FieldLayout:
         Each column's dtype.
     at_sec, at_nanosec : int
         Offsets of ``stamp.sec`` and ``stamp.nanosec``.
+    record_size : int
+        Bytes of one Message record.
+    length_field : int
+        The record's expected ``length`` field.
     """
 
     def __init__(self, schema: MessageSchema) -> None:
@@ -126,8 +130,9 @@ def scatter_records(
         return OK, 0
     if buf.shape[0] < layout.record_size:
         return OUT_OF_RANGE, 0
-    lo_u = np.uint64(max(lo, 0))
-    hi_u = np.uint64(min(hi, 2**64) - 1)
+    # the kernel keeps lo_u <= log_time <= hi_u (uint64); an empty window keeps nothing
+    lo_c, hi_c = max(lo, 0), min(hi, 2**64) - 1
+    lo_u, hi_u = (np.uint64(lo_c), np.uint64(hi_c)) if lo_c <= hi_c else (np.uint64(1), np.uint64(0))
     status, value = _kernel()(
         buf, offsets, np.int64(layout.record_size), np.uint64(layout.length_field), np.uint32(channel_id),
         np.uint32(_CDR_LE), lo_u, hi_u, np.int64(t0), np.int64(layout.at_sec), np.int64(layout.at_nanosec),

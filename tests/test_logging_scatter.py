@@ -76,6 +76,9 @@ def test_stage_window_gaps_and_unsorted_offsets():
     assert len(got) == 200 and got["log_time_ns"].iloc[0] == lo  # lo <= log_time < hi, in file order
     for c in ref.columns:
         assert got[c].to_numpy().tobytes() == ref[c].to_numpy().tobytes(), c
+    for lo, hi in ((-5, 0), (hi, lo), (2**64, 2**65), (-(2**70), 2**70)):  # empty, reversed, beyond uint64, all
+        got, ref = _both(schema, buf, shuffled, lo, hi)
+        assert len(got) == len(ref) == (recs.shape[0] if hi > 2**64 and lo < 0 else 0)
 
 
 def test_stage_refuses_what_gather_refuses():
