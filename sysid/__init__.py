@@ -21,7 +21,7 @@ from sysid.model import (
     StateSpaceArrays,
     two_mass_dof,
 )
-from sysid.plant_id import PlantIdentifier, dof_signals, identify_log, summary
+from sysid.plant_id import PlantIdentifier, coupling_warning, dof_signals, identify_log, summary
 from sysid.rational import RationalFit, sk_fit
 from sysid.stabilization import StabilizationDiagram, stabilization_diagram
 from sysid.validation import Validation, simulate_dof, validate
@@ -49,6 +49,7 @@ __all__ = [
     "Validation",
     "WindowResult",
     "bootstrap_periods",
+    "coupling_warning",
     "currents_to_dof_forces",
     "dof_forces_to_currents",
     "dof_signals",

@@ -80,7 +80,7 @@ def bootstrap_periods(idf: DofIdentifier, u: np.ndarray, y: np.ndarray, *, n_boo
         for _ in range(int(n_boot)):
             pick = rng.integers(0, P, P)
             frf = frf_periodic(U[pick].ravel(), Y[pick].ravel(), fs, N, lines=desc.get("lines"),
-                               discard_periods=0, smooth_lines=None).band(lo, hi)
+                               discard_periods=0).band(lo, hi)
             fit = ml_fit(frf, idf.model_, fit_delay=idf.fit_delay)
             v = _values(fit.model)
             if len(fit.model.robot_pairs) == len(idf.model_.robot_pairs):

@@ -144,7 +144,7 @@ def frf_periodic(
     *,
     lines: Sequence[int] | None = None,
     discard_periods: int = 1,
-    smooth_lines: int | None = None,
+    pool_bins: int | None = None,
 ) -> Frf:
     """FRF of periodic data by averaging the spectra of whole periods.
 
@@ -156,6 +156,19 @@ def frf_periodic(
     where ``s2_*`` are the sample (co)variances between periods divided by ``P``. Because
     non-periodic noise averages out of both ``U`` and ``Y``, the estimate is consistent for a
     measured (e.g. closed-loop) input as long as the excitation is periodic.
+
+    With few periods ``s2_*`` of one bin has only ``2 (P - 1)`` real degrees of freedom, so
+    weights ``1 / var`` would be erratic; the absolute (co)variances are then averaged over the
+    ``2 h + 1`` neighbouring DFT bins of the period, *all* bins (excited or not: the spread
+    between periods is noise wherever the excitation is periodic), before ``var(H)`` is formed:
+
+        var(H_k) = (<s2_Y>_k + |H_k|^2 <s2_U>_k - 2 Re(conj(H_k) <s2_YU>_k)) / |U_k|^2
+
+    The noise spectrum is sharp where a disturbance passes a lightly damped mode (a robot mode
+    at 0.5 Hz half-power width, where the plant itself shows only a small pole-zero wiggle), so
+    the window is as narrow as the degrees of freedom allow; pooling *relative* variances over
+    excited lines (the former scheme) understated the variance there up to 4x and overstated it
+    up to 8x at the platform resonance (measured over 30 noise seeds of the shipped rig).
 
     Parameters
     ----------
@@ -170,11 +183,12 @@ def frf_periodic(
         whose input amplitude exceeds 1 % of the largest.
     discard_periods : int
         Leading periods dropped as transient.
-    smooth_lines : int, optional
-        Average the relative (co)variances ``s2/|.|^2`` over this many neighbouring excited lines
-        (odd number). With few periods the per-line variance has only ``2 (P - 1)`` degrees of
-        freedom and weights ``1 / var`` would be erratic. Default: 1 for ``P >= 6`` periods,
-        else ``2 ceil(6 / (P - 1)) + 1``.
+    pool_bins : int, optional
+        Half-width ``h`` [DFT bins of one period] of the noise-pooling window. Default: the
+        smallest ``h`` giving at least 14 real degrees of freedom per line,
+        ``2 (2 h + 1)(P - 1) >= 14`` (``h`` = 3, 2, 1 for 2, 3, 4-7 periods; 0 from 8 periods on).
+        Fewer degrees of freedom make the weights noisy (``E[sigma^2 / s^2] = nu / (nu - 2)``
+        with a heavy tail), which lets BIC accept "pairs" fitted to single over-weighted lines.
 
     Returns
     -------
@@ -204,21 +218,22 @@ def frf_periodic(
         k = k[(k > 0) & (k <= N // 2)]
     if k.size == 0:
         raise SysidError("no excited frequency line found in the input; check the excitation channel")
-    Um, Ym, Ub, Yb = Um[k], Ym[k], Ub[:, k], Yb[:, k]
-    H = Ym / Um
+    # between-period (co)variances of the means on every bin, pooled over +-h bins (absolute)
     dU, dY = Ub - Um, Yb - Ym
     s2U = np.sum(np.abs(dU) ** 2, axis=0) / (P - 1) / P
     s2Y = np.sum(np.abs(dY) ** 2, axis=0) / (P - 1) / P
     s2YU = np.sum(dY * np.conj(dU), axis=0) / (P - 1) / P
-    w = int(smooth_lines) if smooth_lines is not None else (1 if P >= 6 else 2 * math.ceil(6 / (P - 1)) + 1)
-    # relative (co)variances: var(H)/|H|^2 = rY + rU - 2 Re(rYU)
-    rY, rU, rYU = s2Y / np.abs(Ym) ** 2, s2U / np.abs(Um) ** 2, s2YU / (Ym * np.conj(Um))
-    if w > 1 and k.size > w:
-        # pool the RELATIVE variances: right for disturbance noise shaped by the plant (flat
-        # relative noise), conservative for white sensor noise (whose relative noise dips at a
-        # resonance); pooling absolute variances would understate the noise at a resonance
-        rY, rU, rYU = (_moving_average(a, w) for a in (rY, rU, rYU))
-    var = np.abs(H) ** 2 * (rY + rU - 2.0 * np.real(rYU))
+    h = int(pool_bins) if pool_bins is not None else max(0, math.ceil((7 / (P - 1) - 1) / 2))
+    if h < 0:
+        raise SysidError(f"pool_bins must be >= 0 DFT bins; found {pool_bins!r}")
+    if h > 0:
+        s2U, s2Y, s2YU = (_pooled(a, k, h) for a in (s2U, s2Y, s2YU))
+    else:
+        s2U, s2Y, s2YU = s2U[k], s2Y[k], s2YU[k]
+    Um, Ym = Um[k], Ym[k]
+    H = Ym / Um
+    # H = Y/U: dH = (dY - H dU)/U  ->  var(H) = (s2Y + |H|^2 s2U - 2 Re(conj(H) s2YU)) / |U|^2
+    var = (s2Y + np.abs(H) ** 2 * s2U - 2.0 * np.real(np.conj(H) * s2YU)) / np.abs(Um) ** 2
     var = np.maximum(var, np.finfo(float).tiny)
     # coherence-equivalent of the periodic estimate: |Y|^2 / (|Y|^2 + per-period noise power)
     coh = np.abs(Ym) ** 2 / (np.abs(Ym) ** 2 + s2Y * P)
@@ -226,12 +241,10 @@ def frf_periodic(
                u_power=np.abs(Um) ** 2)
 
 
-def _moving_average(a: np.ndarray, w: int) -> np.ndarray:
-    """Centred moving average over ``w`` samples, shrinking the window at the ends."""
+def _pooled(a: np.ndarray, k: np.ndarray, h: int) -> np.ndarray:
+    """Mean of ``a`` over bins ``k - h .. k + h`` (bin 0 = DC excluded; window cut at the ends)."""
     c = np.concatenate([[0], np.cumsum(a)])
-    h = w // 2
-    i = np.arange(a.size)
-    lo, hi = np.maximum(i - h, 0), np.minimum(i + h + 1, a.size)
+    lo, hi = np.maximum(k - h, 1), np.minimum(k + h + 1, a.size)
     return (c[hi] - c[lo]) / (hi - lo)
 
 

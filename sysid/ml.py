@@ -71,23 +71,28 @@ class MlFit:
     def cancelling_zeros(self, n_sigma: float = 3.0) -> list[int]:
         """Indices of robot pairs whose zero coincides with some pole within ``n_sigma``.
 
-        The test is on ``ln f_zero - ln f_pole`` and ``ln z_zero - ln z_pole`` with their joint
-        covariance (pole and zero estimates of a close pair are strongly correlated, so the
-        difference is much better determined than either alone); a pair cancels when both
-        differences are below ``n_sigma`` of their standard deviations.
+        The test is on the difference ``d = (ln f_zero - ln f_pole, ln z_zero - ln z_pole)`` with
+        its joint 2x2 covariance ``S = A C A^T`` (pole and zero estimates of a close pair are
+        strongly correlated, so the difference is much better determined than either alone, and
+        its two components are correlated too): a pair cancels when the Mahalanobis distance
+        ``d^T S^-1 d`` is below the chi-square(2) quantile of the two-sided ``n_sigma`` level
+        (11.8 for 3 sigma). Testing each component on its own against ``n_sigma`` called a pair
+        "cancelling" whose difference is far outside its joint error ellipse (a pair that lowered
+        the BIC by 40 at pose a of the truth rig was dropped that way).
         """
         th, C = self.theta, np.nan_to_num(self.cov)
+        # P(|N(0,1)| > n_sigma) = P(chi2_2 > q)  ->  q = -2 ln(erfc(n_sigma / sqrt 2))
+        q = -2.0 * math.log(math.erfc(n_sigma / math.sqrt(2.0)))
         poles = [1] + [3 + 4 * k for k in range(self.n_pairs)]
         out = []
         for k in range(self.n_pairs):
             z = 5 + 4 * k
             for p in poles:
-                close = True
-                for a, b in ((z, p), (z + 1, p + 1)):
-                    var = C[a, a] + C[b, b] - 2.0 * C[a, b]
-                    if abs(th[a] - th[b]) > n_sigma * math.sqrt(max(var, 0.0)):
-                        close = False
-                if close:
+                d = th[[z, z + 1]] - th[[p, p + 1]]
+                S = C[np.ix_([z, z + 1], [z, z + 1])] + C[np.ix_([p, p + 1], [p, p + 1])] \
+                    - C[np.ix_([z, z + 1], [p, p + 1])] - C[np.ix_([p, p + 1], [z, z + 1])]
+                m2 = float(d @ np.linalg.pinv(S) @ d) if np.all(np.isfinite(S)) else math.inf
+                if m2 < q:
                     out.append(k)
                     break
         return out

@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Mapping
 
 import numpy as np
 
 from sysid.coordinates import currents_to_dof_forces, sensors_to_dof
-from sysid.errors import SysidError
+from sysid.errors import SysidError, SysidWarning
 from sysid.identify import DofIdentifier
-from sysid.model import PlantModel, Provenance
+from sysid.model import PlantModel, PlatformMode, Provenance
 
-__all__ = ["PlantIdentifier", "dof_signals", "excitation_for", "ident_rows", "identify_log", "summary", "DOFS"]
+__all__ = ["PlantIdentifier", "coupling_warning", "dof_signals", "excitation_for", "ident_rows", "identify_log",
+           "summary", "DOFS", "COUPLING_HALF_WIDTHS"]
+
+#: the other DOF's mode closer than this many half-power half-widths (zeta f) biases the platform estimate
+COUPLING_HALF_WIDTHS = 1.5
 
 DOFS = ("tau", "phi")
 
@@ -51,6 +56,26 @@ def dof_signals(frame, *, d_m: float, actuator_arm_m: float, force_constant_n_pe
                                                             np.asarray(frame["exc_r"], float), actuator_arm_m,
                                                             force_constant_n_per_a)
     return out
+
+
+def coupling_warning(own: PlatformMode, other: PlatformMode) -> str:
+    """A warning when the other DOF's platform mode lies inside this platform mode's resonance, else ``""``.
+
+    The spring layout decouples ``tau`` and ``phi`` only to first order: each DOF's response carries
+    the other DOF's mode as a pole-zero pair whose pole and zero are ~0.01-0.05 % apart (too close
+    to be fitted or reported), yet inside this DOF's own resonance, where the SNR is highest, it
+    shifts the fitted platform f and zeta by far more than their standard deviations. On the
+    truth rig (150 open-loop runs) 65 % of the platform estimates with the other mode within one
+    half-power half-width ``zeta f`` were off by more than 3 sigma, 10-20 % beyond that; the test is
+    ``|f_other - f| < COUPLING_HALF_WIDTHS zeta f``.
+    """
+    half_width = own.zeta * own.f_hz
+    dist = abs(other.f_hz - own.f_hz)
+    if not (half_width > 0 and dist < COUPLING_HALF_WIDTHS * half_width):
+        return ""
+    return (f"the other DOF's mode at {other.f_hz:.3f} Hz lies {dist / half_width:.2f} half-power half-widths "
+            f"(zeta f = {half_width:.3f} Hz) from this platform mode at {own.f_hz:.3f} Hz: its coupling (a "
+            "pole-zero pair too close to fit) can bias the platform f and zeta beyond their standard deviations")
 
 
 def excitation_for(excitation: Mapping[str, Any] | None, dof: str) -> dict[str, Any] | None:
@@ -142,6 +167,12 @@ class PlantIdentifier:
             self.warnings_ += [f"{dof}: {w}" for w in idf.warnings_]
             models[dof] = idf.model_
         t, p = self.dof_["tau"], self.dof_["phi"]
+        for own, other in ((t, p), (p, t)):
+            msg = coupling_warning(own.model_.platform, other.model_.platform)
+            if msg:
+                own.warnings_.append(msg)
+                warnings.warn(f"{'tau' if own is t else 'phi'}: {msg}", SysidWarning, stacklevel=2)
+                self.warnings_.append(f"{'tau' if own is t else 'phi'}: {msg}")
         nr = [d.validation_.nrmse_percent for d in (t, p) if d.validation_ is not None]
         prov = Provenance(
             sources=tuple(sources),

@@ -157,3 +157,40 @@ def test_settle_s_must_be_a_time_or_auto():
         DofIdentifier(settle_s=-1.0).fit(u, u, FS)
     with pytest.raises(ValueError, match="'auto'"):
         DofIdentifier(settle_s="first").fit(u, u, FS)
+
+
+def test_two_period_variance_is_honest_at_the_platform_and_bounded_at_a_disturbance_peak():
+    """Two fitted periods (as the shipped runs), white sensor noise plus a disturbance ringing at a 2 %-damped
+    14 Hz robot mode (the plant shows only its pole-zero wiggle there). Truth: the spread of H over 200 noise
+    seeds on the same excitation in periodic steady state. Measured: at the platform resonance and over the
+    band the variance is honest (the former relative pooling over 13 excited lines overstated it 10-100x at
+    the platform); on the one line where the disturbance peak (0.56 Hz wide, narrower than the 7-bin = 3.5 Hz
+    pooling window) sits, it is still 3.9x too small (former scheme 12x): a known limit of 2 periods."""
+    import scipy.signal
+
+    rng = np.random.default_rng(8)
+    plant = PlantModel.nominal().tau                  # 22 Hz platform (zeta 0.005), pair at ~13.7/14.3 Hz
+    N = int(2 * FS)
+    exc = multisine(FS, 2.0, 14, 3.0, 80.0, line_step=2)
+    y0 = simulate_open_loop(plant, exc.signal, FS, rng)[-2 * N :]     # the last 2 periods: steady state
+    u = exc.signal[-2 * N :]
+    lines = exc.description["lines"]
+    w0 = 2 * math.pi * 14.0
+    b, a = scipy.signal.bilinear([w0**2], [1.0, 2 * 0.02 * w0, w0**2], FS)   # disturbance at the robot mode
+    H, V = [], []
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        v = 2e-6 * rng.standard_normal(u.size) + 0.4e-6 * scipy.signal.lfilter(b, a, rng.standard_normal(u.size))
+        frf = frf_periodic(u, y0 + v, FS, N, lines=lines, discard_periods=0)
+        H.append(frf.H)
+        V.append(frf.var)
+    f = frf.f_hz
+    ratio = np.var(np.array(H), axis=0, ddof=1) / np.mean(V, axis=0)   # 1 = honest variance
+    at_platform = (f > 20.5) & (f < 23.5)
+    # sampling error of a 200-seed variance ~10 %
+    assert 0.75 < np.min(ratio[at_platform]) and np.max(ratio[at_platform]) < 1.3, ratio[at_platform]
+    assert 0.85 < np.median(ratio) < 1.15
+    peak = ratio[np.argmin(np.abs(f - 14.0))]
+    assert 2.5 < peak < 4.5, peak
+    with pytest.raises(SysidError, match="pool_bins"):
+        frf_periodic(u, y0, FS, N, lines=lines, discard_periods=0, pool_bins=-1)
