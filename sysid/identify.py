@@ -393,12 +393,16 @@ class DofIdentifier:
 
         for k in candidates:
             # first the best lower-order fit at its largest residual peak; more peaks and fits only
-            # while the extra pair still explains almost nothing (keeps the common case at two fits)
-            for n_bases, n_peaks in ((1, 1), (N_GROW_BASES, N_GROW_PEAKS)):
-                if k - 1 not in fits or not suspicious(k, strict=n_peaks > 1):
+            # while the extra pair still explains almost nothing (keeps the common case at two fits);
+            # last, a pair started on a log grid over the band (n_peaks 0): in closed loop the
+            # residual peaks of a 0-pair fit can all lie away from the robot pair (5 of 25 truth rigs
+            # missed it, ending on a "pair" at 250-500 Hz with chi2 285-557 where the true basin has 94-222)
+            for n_bases, n_peaks in ((1, 1), (N_GROW_BASES, N_GROW_PEAKS), (1, 0)):
+                if k - 1 not in fits or not suspicious(k, strict=n_peaks != 1):
                     break
                 for b, base in enumerate(sorted(pool.get(k - 1, []), key=lambda g: g.chi2)[:n_bases]):
-                    for j, init in enumerate(_grown(base.model, frf, n_peaks)):
+                    starts = _grown(base.model, frf, n_peaks) if n_peaks else _grid_starts(base.model, frf)
+                    for j, init in enumerate(starts):
                         if n_peaks > 1 and b == 0 and j < 2:
                             continue  # tried in the first pass
                         fit = fit_ml(init)
@@ -544,6 +548,19 @@ def _grown(model: DofModel, frf: Frf, n_peaks: int = N_GROW_PEAKS) -> list[DofMo
     out = []
     for f0 in _residual_peaks(r, frf.f_hz, n_peaks):
         out += _pair_starts(model, frf, f0)
+    return out
+
+
+#: pair starts of the grid pass: log-spaced over the fitted band (ratio (hi/lo)^(1/(n-1)), 1.17 for 5-50 Hz)
+N_GRID_STARTS = 16
+
+
+def _grid_starts(model: DofModel, frf: Frf, n: int = N_GRID_STARTS) -> list[DofModel]:
+    """Start values with one more pair at ``n`` log-spaced frequencies across the band (each with both signs)."""
+    lo, hi = float(frf.f_hz.min()), float(frf.f_hz.max())
+    out = []
+    for f0 in np.geomspace(lo * 1.05, hi / 1.05, n):
+        out += _pair_starts(model, frf, float(f0))
     return out
 
 

@@ -128,3 +128,17 @@ def test_closed_loop_rerun_with_a_wider_band_and_other_noise_finds_both_pairs():
     bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
     assert not bad, bad
     assert len(pid.model_.tau.robot_pairs) == len(observable_pairs(truth.tau)), pid.dof_["tau"].order_reason_
+
+
+def test_closed_loop_pair_found_when_no_residual_peak_points_at_it():
+    """Closed-loop design on drawn rig 22 (noise seed 1022): the 0-pair fit's whitened residual peaks all lie
+    away from the robot pair, and growing a pair only there ended on a "pair" at 250-500 Hz or none (5 of 25
+    rigs; chi2 365 where the true basin has 94). The grid pass of the order search finds the pair."""
+    run = datasets.simulate("ident_closed_loop", 1022, truth_seed=22)
+    truth = PlantModel.from_dict(run.truth["plant_model"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pid = identify_log(run, name="rig 22")
+    bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
+    assert not bad, bad
+    assert len(pid.model_.tau.robot_pairs) == 1, pid.dof_["tau"].order_reason_
