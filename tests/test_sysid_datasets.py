@@ -121,10 +121,15 @@ def test_closed_loop_rerun_with_a_wider_band_and_other_noise_finds_both_pairs():
     sc = dataclasses.replace(datasets.get_scenario("ident_closed_loop"), excitation_band_hz=(4.0, 60.0))
     run = datasets.simulate(sc, 8, truth_seed=shipped.config["truth_seed"],
                             controller_config=ControllerConfig.from_dict(shipped.config["controller"]))
+    assert_closed_loop_run_meets_twice_the_targets(run, "rerun")
+
+
+def assert_closed_loop_run_meets_twice_the_targets(run, name: str) -> None:
+    """Identify a simulated closed-loop run: twice the open-loop targets, as many tau pairs as are observable."""
     truth = PlantModel.from_dict(run.truth["plant_model"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        pid = identify_log(run, name="rerun")
+        pid = identify_log(run, name=name)
     bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
     assert not bad, bad
     assert len(pid.model_.tau.robot_pairs) == len(observable_pairs(truth.tau)), pid.dof_["tau"].order_reason_
@@ -135,10 +140,4 @@ def test_closed_loop_pair_found_when_no_residual_peak_points_at_it():
     away from the robot pair, and growing a pair only there ended on a "pair" at 250-500 Hz or none (5 of 25
     rigs; chi2 365 where the true basin has 94). The grid pass of the order search finds the pair."""
     run = datasets.simulate("ident_closed_loop", 1022, truth_seed=22)
-    truth = PlantModel.from_dict(run.truth["plant_model"])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        pid = identify_log(run, name="rig 22")
-    bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
-    assert not bad, bad
-    assert len(pid.model_.tau.robot_pairs) == 1, pid.dof_["tau"].order_reason_
+    assert_closed_loop_run_meets_twice_the_targets(run, "rig 22")   # one observable tau pair
