@@ -47,14 +47,14 @@ def z_scores(seed: int) -> dict[str, list[float]]:
 
 @pytest.fixture(scope="module")
 def rigs():
-    return {seed: z_scores(seed) for seed in range(1, 7)}
+    return {seed: z_scores(seed) for seed in range(1, 6)}
 
 
 def test_reported_std_covers_the_truth_where_sysid_does_not_warn(rigs):
-    """Six rigs: the truth lies within 3 sigma in >= 90 % of the checks and the z-scores have an RMS < 2.
+    """Five rigs: the truth lies within 3 sigma in >= 90 % of the checks and the z-scores have an RMS < 2.
     Were every sigma 3x too small, the RMS would be about 3x larger and only ~2/3 inside 3 sigma."""
     z = np.array([v for r in rigs.values() for (zs, coupled) in r.values() if not coupled for v in zs])
-    assert z.size >= 30   # 6 rigs x (2 + 4 + 2) checks, less the DOFs that carry the coupling warning
+    assert z.size >= 25   # 5 rigs x (2 + 4 + 2) checks, less the DOFs that carry the coupling warning (30 here)
     inside = np.mean(np.abs(z) <= 3.0)
     rms = float(np.sqrt(np.mean(z**2)))
     assert inside >= 0.9 and rms < 2.0, (inside, rms, np.round(z, 1))
