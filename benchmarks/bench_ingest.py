@@ -81,14 +81,14 @@ def _read_toolkit(path: Path):
     return read_log(path, topics=["/esu/stabilizer"]).stabilizer
 
 
-def _read_previous_way(path: Path):
-    """read_log with the compiled decode and checks switched off (the numpy gather and
-    field-by-field copies the reader used before them)."""
+def _read_with_threshold(path: Path, threshold: int):
+    """read_log with the compiled decode and checks forced on (``threshold`` 0) or off (``2**62``:
+    the numpy gather and field-by-field copies the reader used before them)."""
     import logging_io.checks
     import logging_io.reader
 
     saved = logging_io.reader.COMPILED_MIN_ROWS, logging_io.checks.COMPILED_MIN_ROWS
-    logging_io.reader.COMPILED_MIN_ROWS = logging_io.checks.COMPILED_MIN_ROWS = 2**62
+    logging_io.reader.COMPILED_MIN_ROWS = logging_io.checks.COMPILED_MIN_ROWS = threshold
     try:
         return _read_toolkit(path)
     finally:
@@ -170,6 +170,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="repetitions of the toolkit read (best is kept)")
     ap.add_argument("--skip-peer", action="store_true", help="do not run the (slow) per-message peer")
     args = ap.parse_args(argv)
+    from logging_io.scatter import COMPILED_MIN_ROWS
     from logging_io.writer import DEFAULT_ZSTD_LEVEL
 
     warnings.simplefilter("error")  # a clean file must not warn
@@ -213,16 +214,20 @@ def main(argv=None) -> int:
                 # the previous configuration in the same run: zstd level 3 chunks, numpy paths
                 old = Path(tmp) / "ingest_level3.mcap"
                 t_write3 = _write(old, frames, zstd_level=3)
-                t_prev, prev = _best(lambda: _read_previous_way(old), args.repeat)
+                t_prev, prev = _best(lambda: _read_with_threshold(old, 2**62), args.repeat)
                 assert all(np.array_equal(prev[c].to_numpy(), v) for c, v in frames.items())
                 del prev
                 t_floor3, _ = _best(lambda: _decompress_only(old), args.repeat)
                 print(f"  same log at zstd level 3, numpy paths (the previous reader): {old.stat().st_size / 1e6:.1f} MB, "
                       f"LogWriter {t_write3:.2f} s; read_log {t_prev:.3f} s = {n / t_prev / 1e6:.2f} M rows/s, "
                       f"decompression alone {t_floor3:.3f} s: now {t_prev / t_ours:.2f} x faster")
+                _read_with_threshold(path, 0)  # load the compiled kernels once (warm, as in a long session)
+                t_comp, _ = _best(lambda: _read_with_threshold(path, 0), args.repeat)
+                print(f"  read_log, compiled pass forced (warm; default only from {COMPILED_MIN_ROWS / 1e6:g} M rows): "
+                      f"{t_comp:.3f} s = {n / t_comp / 1e6:.2f} M rows/s")
                 t_cold, t_cached = _first_calls(path)
-                print(f"  read_log in a new process    : {t_cold:7.3f} s with an empty numba cache (compiling), "
-                      f"{t_cached:.3f} s with the cache (imports included)")
+                print(f"  read_log in a new process    : {t_cold:7.3f} s with an empty numba cache, "
+                      f"{t_cached:.3f} s with the cache (imports included; what one CLI call pays)")
             if kind == "realistic" and not args.skip_peer:
                 t_peer, peer = _best(lambda: _read_mcap_per_message(path), 1)
                 assert len(peer["log_time_ns"]) == n

@@ -29,8 +29,12 @@ from logging_io.schema import CDR_HEADER, MessageSchema
 
 __all__ = ["COMPILED_MIN_ROWS", "OK", "NOT_IN_ORDER", "OUT_OF_RANGE", "BAD_HEADER", "FieldLayout", "field_layout", "scatter_records"]
 
-#: Fewest messages in a read (and rows in a checked column) for the compiled paths; 100 s at 5 kHz.
-COMPILED_MIN_ROWS = 500_000
+#: Fewest messages in a read (and rows in a checked column) for the compiled paths: 20 M = 67 min
+#: at 5 kHz. Measured on a 10-minute log (3 M rows, 2-core machine, load ~1): warm, the compiled
+#: pass saves 0.05-0.2 s per read (0.86-0.90 s vs 0.95-1.06 s), but the first compiled read in a
+#: new process costs 0.7 s more (2.29-2.38 s vs 1.58-1.77 s with imports), so a one-shot read
+#: (every CLI call) gains only from about 10-40 M rows on.
+COMPILED_MIN_ROWS = 20_000_000
 
 #: Kernel status codes (first element of its result).
 OK, NOT_IN_ORDER, OUT_OF_RANGE, BAD_HEADER = 0, 1, 2, 3
