@@ -71,25 +71,23 @@ def test_open_loop_datasets_meet_the_targets(name):
     pid, truth = identified(name)
     bad = check(pid.model_, truth, 1e-3, 0.10, 0.01)
     assert not bad, bad
-    # the number of pairs found equals the number of observable truth pairs
+    _assert_observable_pair_counts(pid, truth)
+
+
+def _assert_observable_pair_counts(pid, truth) -> None:
+    """The number of pairs found equals the number of observable truth pairs, per DOF."""
     for dof in ("tau", "phi"):
         assert len(pid.model_.dof(dof).robot_pairs) == len(observable_pairs(truth.dof(dof))), \
             pid.dof_[dof].order_reason_
 
 
 def test_closed_loop_dataset_meets_twice_the_targets():
-    log = _load("ident_closed_loop")
-    truth = PlantModel.from_dict(log.truth["plant_model"])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        pid = identify_log(log, name="ident_closed_loop")
+    pid, truth = identified("ident_closed_loop")
     assert pid.closed_loop_
     assert {pid.dof_[d].estimator_ for d in ("tau", "phi")} == {"indirect"}
     bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
     assert not bad, bad
-    for dof in ("tau", "phi"):
-        assert len(pid.model_.dof(dof).robot_pairs) == len(observable_pairs(truth.dof(dof))), \
-            pid.dof_[dof].order_reason_
+    _assert_observable_pair_counts(pid, truth)
 
 
 def test_pose_runs_show_the_robot_pair_moving_as_in_the_truth():
