@@ -141,8 +141,9 @@ def _write_columns(df) -> None:
 
 
 def _first_calls(path: Path) -> tuple[float, float]:
-    """Wall time of ``read_log`` in a new process: with an empty numba cache (the kernels are
-    compiled) and again with the cache that run left (what every later CLI call pays)."""
+    """Wall time of ``read_log`` (default paths) in a new process: with an empty numba cache and
+    again with the cache that run left (what every later CLI call pays). Below
+    ``COMPILED_MIN_ROWS`` the read stays on numpy, so both calls should cost about the same."""
     import os
     import subprocess
 
