@@ -14,6 +14,8 @@ against the size of the decoded arrays, and the ratios against the targets (>= 5
 >= 30x, peak <= 2x decoded). Also timed alone, to show where read_log's time goes: zstd
 decompression of the chunks, allocating and filling arrays of the output's size, and the checks;
 and read_log's first call in a new process, with and without numba's cache of its kernels.
+The realistic log is also written at other zstd levels (3, -9, -25, -50) and read again: file
+size against rows/s, the price of the rows/s target in compression.
 Usage: ``python benchmarks/bench_ingest.py [--minutes 10] [--repeat 3]``.
 """
 
@@ -156,6 +158,35 @@ def _first_calls(path: Path) -> tuple[float, float]:
     return run[0], run[1]
 
 
+def _level_sweep(frames: dict[str, np.ndarray], tmp: Path, repeat: int, t_default: float, size_default: int,
+                 floor_default: float) -> None:
+    """The same log at other zstd levels: file size, decompression alone and read_log (default
+    numpy path, and the compiled pass forced) side by side, to show what the rows/s target costs
+    in compression on this machine."""
+    from logging_io.writer import DEFAULT_ZSTD_LEVEL
+
+    n = len(frames["log_time_ns"])
+    print(f"  zstd level sweep (same samples; rows/s of read_log's default path / compiled pass forced; "
+          f"level {DEFAULT_ZSTD_LEVEL} is LogWriter's default):")
+    print(f"    {'level':>6} {'file MB':>8} {'of raw':>7} {'decompress':>11} {'read_log':>9} {'compiled':>9}")
+    rows = []
+    for level in (3, DEFAULT_ZSTD_LEVEL, -9, -25, -50):
+        if level == DEFAULT_ZSTD_LEVEL:
+            rows.append((level, size_default, floor_default, t_default, None))
+            continue
+        p = tmp / f"ingest_level{level}.mcap"
+        _write(p, frames, zstd_level=level)
+        t_read, _ = _best(lambda: _read_toolkit(p), repeat)
+        t_comp, _ = _best(lambda: _read_with_threshold(p, 0), repeat)
+        t_dec, _ = _best(lambda: _decompress_only(p), repeat)
+        rows.append((level, p.stat().st_size, t_dec, t_read, t_comp))
+        p.unlink()
+    for level, size, t_dec, t_read, t_comp in rows:
+        comp = "" if t_comp is None else f"{n / t_comp / 1e6:7.2f} M"
+        print(f"    {level:>6} {size / 1e6:8.1f} {size / (n * 132):7.0%} {n / t_dec / 1e6:9.2f} M {n / t_read / 1e6:7.2f} M "
+              f"{comp:>9}")
+
+
 def _best(fn, repeat: int):
     best, out = float("inf"), None
     for _ in range(repeat):
@@ -226,6 +257,7 @@ def main(argv=None) -> int:
                 t_comp, _ = _best(lambda: _read_with_threshold(path, 0), args.repeat)
                 print(f"  read_log, compiled pass forced (warm; default only from {COMPILED_MIN_ROWS / 1e6:g} M rows): "
                       f"{t_comp:.3f} s = {n / t_comp / 1e6:.2f} M rows/s")
+                _level_sweep(frames, Path(tmp), args.repeat, t_ours, size, t_floor)
                 t_cold, t_cached = _first_calls(path)
                 print(f"  read_log in a new process    : {t_cold:7.3f} s with an empty numba cache, "
                       f"{t_cached:.3f} s with the cache (imports included; what one CLI call pays)")
