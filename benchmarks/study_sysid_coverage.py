@@ -8,7 +8,9 @@ identifies it and every estimate is compared with the simulator's exact lineariz
 and, per observable truth pair (pole/zero separation > 0.3 %), its pole/zero f and zeta.
 
 Run: ``.venv/bin/python benchmarks/study_sysid_coverage.py [n_seeds] [--jobs J] [--out FILE.json]
-[--scenarios a,b,...] [--first S]``. Prints per scenario and quantity the coverage at 1/2/3 sigma,
+[--scenarios a,b,...] [--first S]``. ``--shipped-rig --seeds 1,2,3`` instead re-runs each scenario's
+*shipped* rig (its ``truth_seed`` and logged controller) with the given noise seeds (the README's
+"seeds 1-5" of the closed-loop design); ``--shipped`` identifies the shipped logs themselves. Prints per scenario and quantity the coverage at 1/2/3 sigma,
 the worst |z|, missed and spurious pairs; writes every row to ``--out`` (default
 ``/tmp/sysid_coverage.json``).
 """
@@ -42,8 +44,21 @@ def one_run(args: tuple[str, int, dict]) -> dict:
     from sysid.plant_id import identify_log
 
     scenario, s, params = args
+    params = dict(params)
     t0 = time.perf_counter()
-    run = datasets.simulate(scenario, 1000 + s, truth_seed=s)
+    if params.pop("shipped", False):
+        run = datasets.load(scenario)  # the shipped log itself
+        s = int(run.config["seed"])
+    elif params.pop("shipped_rig", False):
+        # the shipped rig and controller, noise seed s
+        from controller import ControllerConfig
+
+        cfg = datasets.load(scenario).config
+        ctl = cfg.get("controller")
+        run = datasets.simulate(scenario, s, truth_seed=cfg["truth_seed"],
+                                controller_config=ControllerConfig.from_dict(ctl) if ctl else None)
+    else:
+        run = datasets.simulate(scenario, 1000 + s, truth_seed=s)
     t1 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -137,6 +152,28 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def per_run(results: list[dict]) -> str:
+    """One line per run and DOF: platform errors, pairs found (pole/zero Hz), spurious pairs, BIC by order."""
+    lines = []
+    for r in results:
+        if "rows" not in r:
+            lines.append(f"{r['scenario']} seed {r['seed']}: {r['error']}")
+            continue
+        for dof in ("tau", "phi"):
+            d = r["dofs"][dof]
+            q = {x["q"]: x for x in r["rows"] if x["dof"] == dof and "pair" not in x}
+            pz = [x for x in r["rows"] if x["dof"] == dof and x["q"] == "pole f"]
+            bic = ", ".join(f"{k}: {v:.1f}" for k, v in sorted(d["bic_by_order"].items()))
+            lines.append(
+                f"{r['scenario']} seed {r['seed']:4d} {dof}: f {100 * q['platform f']['rel']:+.3f} % "
+                f"({q['platform f']['z']:+.1f}s) zeta {100 * q['platform zeta']['rel']:+.2f} % "
+                f"({q['platform zeta']['z']:+.1f}s); pairs "
+                + (", ".join(f"{x['est']:.2f} Hz ({100 * x['rel']:+.2f} %, {x['z']:+.1f}s)" for x in pz) or "none")
+                + f"; missed {d['missed'] or '-'}; spurious "
+                + (", ".join(f"{a:.2f}/{b:.2f}" for a, b in d["spurious"]) or "-") + f"; BIC {bic}")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("n_seeds", nargs="?", type=int, default=20)
@@ -145,17 +182,27 @@ def main() -> None:
     ap.add_argument("--out", default="/tmp/sysid_coverage.json")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
     ap.add_argument("--table", metavar="FILE.json", help="only print the table of an earlier run's rows")
+    ap.add_argument("--shipped-rig", action="store_true",
+                    help="re-run the shipped rig (truth seed, controller) with noise seeds --seeds")
+    ap.add_argument("--shipped", action="store_true", help="identify the shipped logs themselves (one run per scenario)")
+    ap.add_argument("--seeds", default=None, help="comma-separated seeds (default: --first .. --first + n_seeds - 1)")
     a = ap.parse_args()
     if a.table:
         with open(a.table) as fh:
             print(table(json.load(fh)))
         return
-    tasks = [(sc, s, {}) for sc in a.scenarios.split(",") for s in range(a.first, a.first + a.n_seeds)]
+    seeds = [int(x) for x in a.seeds.split(",")] if a.seeds else list(range(a.first, a.first + a.n_seeds))
+    params = {"shipped_rig": True} if a.shipped_rig else {}
+    if a.shipped:
+        params, seeds = {"shipped": True}, [0]
+    tasks = [(sc, s, params) for sc in a.scenarios.split(",") for s in seeds]
     t0 = time.perf_counter()
     with multiprocessing.get_context("spawn").Pool(a.jobs) as pool:
         results = pool.map(one_run, tasks, chunksize=1)
     with open(a.out, "w") as fh:
         json.dump(results, fh, default=float)
+    if a.shipped_rig or a.shipped:
+        print(per_run(results))
     print(table(results))
     load = os.getloadavg()
     print(f"{len(tasks)} runs in {time.perf_counter() - t0:.0f} s with {a.jobs} jobs; load average "

@@ -129,4 +129,4 @@ def frf_indirect_periodic(r: np.ndarray, y: np.ndarray, fs_hz: float, period_sam
         raise SysidError(f"controller_frf must have one value per excited line ({T.f_hz.size}); found {K.shape}")
     den = 1.0 + K * T.H
     return Frf(f_hz=T.f_hz, H=T.H / den, var=T.var / np.abs(den) ** 4, coherence=T.coherence, n_avg=T.n_avg,
-               method="indirect-periodic", fs_hz=T.fs_hz, u_power=T.u_power)
+               method="indirect-periodic", fs_hz=T.fs_hz, u_power=T.u_power, var_dof=T.var_dof)

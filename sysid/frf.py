@@ -45,6 +45,10 @@ class Frf:
         Sample rate of the data [Hz].
     u_power : ndarray, shape (n_f,)
         Input power per line (for coverage checks).
+    var_dof : float
+        Real degrees of freedom ``nu`` of each line's variance estimate (``var ~ sigma^2 chi2_nu / nu``);
+        ``inf`` when the variance is taken as known. :func:`sysid.ml.ml_fit` then uses the Student-t
+        likelihood that an estimated variance implies instead of the Gaussian one.
     """
 
     f_hz: np.ndarray
@@ -55,6 +59,7 @@ class Frf:
     method: str
     fs_hz: float
     u_power: np.ndarray
+    var_dof: float = math.inf
 
     def band(self, f_lo_hz: float, f_hi_hz: float) -> "Frf":
         """The lines with ``f_lo_hz <= f <= f_hi_hz``."""
@@ -237,8 +242,9 @@ def frf_periodic(
     var = np.maximum(var, np.finfo(float).tiny)
     # coherence-equivalent of the periodic estimate: |Y|^2 / (|Y|^2 + per-period noise power)
     coh = np.abs(Ym) ** 2 / (np.abs(Ym) ** 2 + s2Y * P)
+    # each bin's between-period spread has 2 (P - 1) real dof; pooling 2 h + 1 bins multiplies them
     return Frf(f_hz=k * fs_hz / N, H=H, var=var, coherence=coh, n_avg=P, method="periodic", fs_hz=float(fs_hz),
-               u_power=np.abs(Um) ** 2)
+               u_power=np.abs(Um) ** 2, var_dof=float(2 * (2 * h + 1) * (P - 1)))
 
 
 def _pooled(a: np.ndarray, k: np.ndarray, h: int) -> np.ndarray:

@@ -387,8 +387,10 @@ class DofIdentifier:
 
         def suspicious(k: int, strict: bool) -> bool:
             # the direct start is missing or did not explain clearly more than one pair less
-            # (strict: the extra pair explains almost nothing, the signature of a trapped fit)
-            return k not in fits or (k - 1 in fits and (fits[k].chi2 > 0.9 * fits[k - 1].chi2
+            # (strict: the extra pair explains almost nothing, the signature of a trapped fit); "explains"
+            # in squared whitened residual sum_r (the t likelihood's chi2 compresses the large residuals
+            # of a missing pair logarithmically, which made this test fire 1.5x as often)
+            return k not in fits or (k - 1 in fits and (fits[k].sum_r > 0.9 * fits[k - 1].sum_r
                                                          or (not strict and fits[k].reduced_chi2 > 1.5)))
 
         for k in candidates:

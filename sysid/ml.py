@@ -14,6 +14,22 @@ over ``theta = [ln K, ln f_p, ln z_p, (ln f_pk, ln z_pk, ln f_zk, ln z_zk)_k, T_
 parameterization keeps every frequency and damping positive (the fit cannot be unstable). The
 parameter covariance is ``(J^T J)^-1`` of the whitened residuals, inflated by ``V / (2n - p)``
 when the fit is worse than the noise explains.
+
+Estimated variances. When ``s_k^2`` is itself an estimate with ``nu`` real degrees of freedom
+(``frf.var_dof``; period averaging with few periods), the whitened residual of a line is not
+Gaussian: with ``r_k = 2 |P_k - H_k|^2 / s_k^2`` (2 real dof), ``r_k / 2 ~ F(2, nu)``, i.e. the
+residual is bivariate Student-t, and the weights ``1 / s_k^2`` are on average ``nu / (nu - 2)``
+too large with a heavy tail. The fit then minimises that likelihood instead:
+
+    -2 ln L = sum_k (nu + 2) ln(1 + r_k / nu)
+
+reported as ``chi2 = sum_k nu ln(1 + r_k / nu)`` (``-> V`` for ``nu -> inf``; expectation 2 per
+line at the truth, like ``V``), so that ``-2 ln L = chi2 (nu + 2) / nu`` (used by the BIC). A
+line the model misses by many of its estimated sigmas (an over-weighted line) counts only
+logarithmically. Fisher information of the bivariate-t location: ``(nu + 2)/(nu + 4) J^T J``,
+so the covariance is ``(nu + 4)/(nu + 2) (J^T J)^-1`` (J whitened by ``s_k``), inflated as above.
+The t fit starts from the Gaussian fit's optimum (from far away the t objective took 1.2-1.4x the
+iterations).
 """
 
 from __future__ import annotations
@@ -53,6 +69,13 @@ class MlFit:
         Number of robot pole-zero pairs.
     success : bool
         Optimizer convergence flag.
+    var_dof : float
+        Degrees of freedom ``nu`` of the line variances (``inf``: Gaussian likelihood, ``chi2 = V``;
+        finite: Student-t, ``chi2 = sum nu ln(1 + r_k / nu)``, see the module docstring).
+    sum_r : float
+        ``V = sum_k r_k`` at the optimum (the Gaussian chi2; equals ``chi2`` for ``nu = inf``): how much
+        of the squared whitened residual a model leaves, without the t likelihood's compression of
+        large residuals (the order search's "explains almost nothing" test uses it).
     """
 
     model: DofModel
@@ -62,6 +85,8 @@ class MlFit:
     dof: int
     n_pairs: int
     success: bool
+    var_dof: float = math.inf
+    sum_r: float = math.nan
 
     @property
     def reduced_chi2(self) -> float:
@@ -97,9 +122,33 @@ class MlFit:
                     break
         return out
 
+    @property
+    def deviance(self) -> float:
+        """``-2 ln L`` up to a constant: ``chi2`` (Gaussian) or ``chi2 (nu + 2) / nu`` (Student-t)."""
+        return self.chi2 * _t_factor(self.var_dof)
+
     def bic(self, n_lines: int) -> float:
-        """Bayesian information criterion ``chi2 + p ln(2 n_lines)``."""
-        return self.chi2 + self.theta.size * math.log(2 * n_lines)
+        """Bayesian information criterion ``-2 ln L + p ln(2 n_lines)`` (``-2 ln L`` = :attr:`deviance`)."""
+        return self.deviance + self.theta.size * math.log(2 * n_lines)
+
+
+def _t_factor(nu: float) -> float:
+    """``(nu + 2) / nu`` (1 for ``nu = inf``): ``-2 ln L`` of the bivariate t per unit of the reported chi2."""
+    return 1.0 if math.isinf(nu) else (nu + 2.0) / nu
+
+
+def _t_scale(r: np.ndarray, nu: float) -> tuple[np.ndarray, np.ndarray]:
+    """``c(r) = nu ln(1 + r / nu) / r`` and ``c'(r)`` (``c -> 1`` as ``r -> 0``), elementwise.
+
+    ``c' = (nu / (nu + r) - c) / r``; below ``r = 1e-4 nu`` the series ``c = 1 - x/2 + x^2/3``,
+    ``c' = (-1/2 + 2 x / 3) / nu`` with ``x = r / nu`` (truncation errors below ``x^3`` and ``x^2 / nu``).
+    """
+    x = r / nu
+    small = x < 1e-4
+    xs = np.where(small, 1.0, x)
+    c = np.where(small, 1.0 - x / 2 + x**2 / 3, np.log1p(xs) / xs)
+    dc = np.where(small, (-0.5 + 2.0 * x / 3.0) / nu, (1.0 / (1.0 + xs) - c) / np.where(small, 1.0, r))
+    return c, dc
 
 
 def pack(model: DofModel, dt: float) -> np.ndarray:
@@ -241,17 +290,34 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
         th[free] = x
         return th
 
-    def resid(x: np.ndarray) -> np.ndarray:
-        P = model_response(full(x), f, dt)
+    nu = float(getattr(frf, "var_dof", math.inf))
+    if not nu > 2:
+        raise SysidError(f"frf.var_dof (degrees of freedom of the line variances) must be > 2 or inf; found {nu!r}")
+    student = not math.isinf(nu)
+    t_mode = [student]  # the t objective (switched off for the Gaussian pre-fit)
+
+    def whitened(x: np.ndarray, jac: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        # e_k = (M_k - H_k) sqrt(2) / s_k: real and imaginary parts of unit variance, r_k = |e_k|^2
+        P, dP = model_response_jac(full(x), f, dt, jac=jac)
         M = P if Kf is None else P / (1.0 - P * Kf)
-        e = (M - H) * inv_sd
+        if dP is not None and Kf is not None:
+            dP = dP / ((1.0 - P * Kf) ** 2)[:, None]
+        return (M - H) * inv_sd, None if dP is None else dP[:, free] * inv_sd[:, None]
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        e, _ = whitened(x, False)
+        if t_mode[0]:
+            # g_k = e_k sqrt(c(r_k)):  |g_k|^2 = nu ln(1 + r_k / nu)
+            e = e * np.sqrt(_t_scale(np.abs(e) ** 2, nu)[0])
         return np.concatenate([e.real, e.imag])
 
     def jac(x: np.ndarray) -> np.ndarray:
-        P, dP = model_response_jac(full(x), f, dt)
-        if Kf is not None:
-            dP = dP / ((1.0 - P * Kf) ** 2)[:, None]
-        J = dP[:, free] * inv_sd[:, None]
+        e, J = whitened(x, True)
+        if t_mode[0]:
+            # dg = sqrt(c) de + e c'(r) / (2 sqrt c) dr,  dr = 2 Re(conj(e) de)
+            c, dc = _t_scale(np.abs(e) ** 2, nu)
+            dr = 2.0 * np.real(np.conj(e)[:, None] * J)
+            J = np.sqrt(c)[:, None] * J + (e * dc / (2.0 * np.sqrt(c)))[:, None] * dr
         return np.vstack([J.real, J.imag])
 
     # bounds: frequencies within a decade of the band, damping in [1e-5, 2], gain within e^+-40
@@ -265,12 +331,24 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     # the delay may go slightly below 0 so an undelayed plant is not estimated on the bound
     lo[-1], hi[-1] = -0.5, max_delay_samples
     x0 = np.clip(th0[free], lo[free] + 1e-9, hi[free] - 1e-9)
-    sol = scipy.optimize.least_squares(resid, x0, jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale="jac",
-                                       xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
+    opts = dict(jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12,
+                gtol=1e-12, max_nfev=400)
+    if student:
+        # the Gaussian fit first (fewer iterations from far away), then the t likelihood from its optimum
+        t_mode[0] = False
+        x0 = scipy.optimize.least_squares(resid, x0, **opts).x
+        t_mode[0] = True
+    sol = scipy.optimize.least_squares(resid, x0, **opts)
     theta = full(sol.x)
     chi2 = float(2.0 * sol.cost)
     dof = 2 * f.size - int(free.sum())
-    J = sol.jac
+    if student:
+        # Fisher information of the bivariate-t location: (nu + 2)/(nu + 4) J^T J (J of the Gaussian residual)
+        e, Jc = whitened(sol.x, True)
+        J = np.vstack([Jc.real, Jc.imag]) * math.sqrt((nu + 2.0) / (nu + 4.0))
+        sum_r = float(np.sum(np.abs(e) ** 2))
+    else:
+        J, sum_r = sol.jac, chi2
     try:
         cov_free = np.linalg.pinv(J.T @ J)
     except np.linalg.LinAlgError:  # pragma: no cover - pinv is robust
@@ -281,4 +359,5 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     if not fit_delay:
         cov[-1, -1] = np.nan
     return MlFit(model=_unpack(theta, np.nan_to_num(cov, nan=0.0) if fit_delay else cov, dt), theta=theta,
-                 cov=cov, chi2=chi2, dof=dof, n_pairs=len(init.robot_pairs), success=bool(sol.success))
+                 cov=cov, chi2=chi2, dof=dof, n_pairs=len(init.robot_pairs), success=bool(sol.success), var_dof=nu,
+                 sum_r=sum_r)

@@ -123,19 +123,25 @@ def test_closed_loop_rerun_with_a_wider_band_and_other_noise_finds_both_pairs():
 
 
 def assert_closed_loop_run_meets_twice_the_targets(run, name: str) -> None:
-    """Identify a simulated closed-loop run: twice the open-loop targets, as many tau pairs as are observable."""
+    """Identify a simulated closed-loop run: twice the open-loop targets, as many pairs per DOF as are observable."""
     truth = PlantModel.from_dict(run.truth["plant_model"])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         pid = identify_log(run, name=name)
     bad = check(pid.model_, truth, 2e-3, 0.20, 0.02)
     assert not bad, bad
-    assert len(pid.model_.tau.robot_pairs) == len(observable_pairs(truth.tau)), pid.dof_["tau"].order_reason_
+    _assert_observable_pair_counts(pid, truth)
 
 
 def test_closed_loop_pair_found_when_no_residual_peak_points_at_it():
     """Closed-loop design on drawn rig 22 (noise seed 1022): the 0-pair fit's whitened residual peaks all lie
     away from the robot pair, and growing a pair only there ended on a "pair" at 250-500 Hz or none (5 of 25
-    rigs; chi2 365 where the true basin has 94). The grid pass of the order search finds the pair."""
+    rigs; chi2 365 where the true basin has 94). The grid pass of the order search finds the pair.
+
+    Its phi has no observable pair (the robot's mode at 27.23 Hz has pole and zero 0.01 % apart). With 2 fitted
+    periods each line's variance is an estimate of 14 degrees of freedom; fitted as if known (Gaussian likelihood:
+    weights 14/12 too large on average, heavy-tailed) BIC took a "pair" at 42.3 Hz there (305.3 vs 307.5 without);
+    the Student-t likelihood that estimated variances imply keeps none (301.9 vs 304.9), as on the shipped rig's
+    noise seeds 1-3."""
     run = datasets.simulate("ident_closed_loop", 1022, truth_seed=22)
-    assert_closed_loop_run_meets_twice_the_targets(run, "rig 22")   # one observable tau pair
+    assert_closed_loop_run_meets_twice_the_targets(run, "rig 22")   # one observable tau pair, no phi pair
