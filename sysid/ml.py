@@ -30,11 +30,6 @@ logarithmically. Fisher information of the bivariate-t location: ``(nu + 2)/(nu 
 so the covariance is ``(nu + 4)/(nu + 2) (J^T J)^-1`` (J whitened by ``s_k``), inflated as above.
 The t fit starts from the Gaussian fit's optimum (from far away the t objective took 1.2-1.4x the
 iterations).
-
-Solver: :mod:`sysid._trf`, a compiled (numba, cached on disk) port of scipy's
-``least_squares(method="trf", x_scale="jac")`` with the residual and Jacobian compiled too; it
-follows scipy's iterates up to rounding (``tests/test_sysid_trf.py`` checks it against scipy) at
-about a fifth of the cost, scipy's per-iteration Python overhead having dominated these small fits.
 """
 
 from __future__ import annotations
@@ -43,15 +38,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.optimize
 
-from sysid._trf import _t_scale as t_scale_kernel
-from sysid._trf import Problem
-from sysid._trf import response as kernel_response
 from sysid.errors import SysidError
 from sysid.frf import Frf
 from sysid.model import DofModel, PlatformMode, RobotPair
 
 __all__ = ["MlFit", "ml_fit", "model_response", "model_response_jac", "pack", "label_pairs"]
+
+TWO_PI = 2.0 * math.pi
+
 
 @dataclass(frozen=True, eq=False)
 class MlFit:
@@ -142,15 +138,17 @@ def _t_factor(nu: float) -> float:
 
 
 def _t_scale(r: np.ndarray, nu: float) -> tuple[np.ndarray, np.ndarray]:
-    """``c(r) = nu ln(1 + r / nu) / r`` and ``c'(r)`` (``c -> 1`` as ``r -> 0``), elementwise, any shape.
+    """``c(r) = nu ln(1 + r / nu) / r`` and ``c'(r)`` (``c -> 1`` as ``r -> 0``), elementwise.
 
     ``c' = (nu / (nu + r) - c) / r``; below ``r = 1e-4 nu`` the series ``c = 1 - x/2 + x^2/3``,
     ``c' = (-1/2 + 2 x / 3) / nu`` with ``x = r / nu`` (truncation errors below ``x^3`` and ``x^2 / nu``).
-    Evaluated by the compiled kernel the fits use (:mod:`sysid._trf`).
     """
-    r = np.asarray(r, dtype=float)
-    c, dc = t_scale_kernel(np.ascontiguousarray(r.ravel()), float(nu))
-    return c.reshape(r.shape), dc.reshape(r.shape)
+    x = r / nu
+    small = x < 1e-4
+    xs = np.where(small, 1.0, x)
+    c = np.where(small, 1.0 - x / 2 + x**2 / 3, np.log1p(xs) / xs)
+    dc = np.where(small, (-0.5 + 2.0 * x / 3.0) / nu, (1.0 / (1.0 + xs) - c) / np.where(small, 1.0, r))
+    return c, dc
 
 
 def pack(model: DofModel, dt: float) -> np.ndarray:
@@ -177,7 +175,33 @@ def model_response_jac(theta: np.ndarray, f_hz: np.ndarray, dt: float, *, jac: b
     ``d ln/d ln w = 2 - (2 z w s + 2 w^2)/D`` and ``d ln/d ln z = -2 z w s / D``; a zero section
     ``N / v^2`` the same with opposite sign; ``d ln/d ln K = 1``; ``dP/dT_d = -s T P``.
     """
-    return kernel_response(theta, f_hz, dt, jac)
+    s = 1j * TWO_PI * f_hz
+    theta = np.concatenate([np.clip(theta[:-1], -40.0, 40.0), theta[-1:]])  # trial steps may wander far
+    n_pairs = (theta.size - 4) // 4
+    dlog = np.empty((f_hz.size, theta.size), dtype=complex) if jac else None
+
+    def pole(lf: float, lz: float, sign: float, col: int) -> np.ndarray:
+        w, z = TWO_PI * math.exp(lf), math.exp(lz)
+        a = 2.0 * z * w * s
+        D = s**2 + a + w**2
+        if dlog is not None:
+            dlog[:, col] = sign * (2.0 - (a + 2.0 * w**2) / D)
+            dlog[:, col + 1] = -sign * a / D
+        return D / w**2
+
+    den = pole(theta[1], theta[2], 1.0, 1)
+    num = np.ones_like(s)
+    for k in range(n_pairs):
+        c = 3 + 4 * k
+        den = den * pole(theta[c], theta[c + 1], 1.0, c)
+        num = num * pole(theta[c + 2], theta[c + 3], -1.0, c + 2)
+    # sampled data with a zero-order-hold input: ZOH(P)(e^{jwT}) ~ P(jw) e^{-jwT/2} (half-sample lag)
+    H = math.exp(theta[0]) * num / den * np.exp(-s * (theta[-1] + 0.5) * dt)
+    if dlog is None:
+        return H, None
+    dlog[:, 0] = 1.0
+    dlog[:, -1] = -s * dt
+    return H, dlog * H[:, None]
 
 
 def label_pairs(poles: list[tuple[float, float]], zeros: list[tuple[float, float]]) -> int:
@@ -270,6 +294,32 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     if not nu > 2:
         raise SysidError(f"frf.var_dof (degrees of freedom of the line variances) must be > 2 or inf; found {nu!r}")
     student = not math.isinf(nu)
+    t_mode = [student]  # the t objective (switched off for the Gaussian pre-fit)
+
+    def whitened(x: np.ndarray, jac: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        # e_k = (M_k - H_k) sqrt(2) / s_k: real and imaginary parts of unit variance, r_k = |e_k|^2
+        P, dP = model_response_jac(full(x), f, dt, jac=jac)
+        M = P if Kf is None else P / (1.0 - P * Kf)
+        if dP is not None and Kf is not None:
+            dP = dP / ((1.0 - P * Kf) ** 2)[:, None]
+        return (M - H) * inv_sd, None if dP is None else dP[:, free] * inv_sd[:, None]
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        e, _ = whitened(x, False)
+        if t_mode[0]:
+            # g_k = e_k sqrt(c(r_k)):  |g_k|^2 = nu ln(1 + r_k / nu)
+            e = e * np.sqrt(_t_scale(np.abs(e) ** 2, nu)[0])
+        return np.concatenate([e.real, e.imag])
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        e, J = whitened(x, True)
+        if t_mode[0]:
+            # dg = sqrt(c) de + e c'(r) / (2 sqrt c) dr,  dr = 2 Re(conj(e) de)
+            c, dc = _t_scale(np.abs(e) ** 2, nu)
+            dr = 2.0 * np.real(np.conj(e)[:, None] * J)
+            J = np.sqrt(c)[:, None] * J + (e * dc / (2.0 * np.sqrt(c)))[:, None] * dr
+        return np.vstack([J.real, J.imag])
+
     # bounds: frequencies within a decade of the band, damping in [1e-5, 2], gain within e^+-40
     lo = np.full(th0.size, -40.0)
     hi = np.full(th0.size, 40.0)
@@ -281,23 +331,24 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     # the delay may go slightly below 0 so an undelayed plant is not estimated on the bound
     lo[-1], hi[-1] = -0.5, max_delay_samples
     x0 = np.clip(th0[free], lo[free] + 1e-9, hi[free] - 1e-9)
-    # compiled port of scipy least_squares(method="trf", x_scale="jac") on the same residual (sysid._trf)
-    prob = Problem(th0, free, f, dt, len(init.robot_pairs), H, inv_sd, Kf, nu)
-    opts = dict(ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=400)
+    opts = dict(jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12,
+                gtol=1e-12, max_nfev=400)
     if student:
         # the Gaussian fit first (fewer iterations from far away), then the t likelihood from its optimum
-        x0 = prob.fit(x0, lo[free], hi[free], student=False, **opts)[0]
-    x, cost, J_opt, status = prob.fit(x0, lo[free], hi[free], student=student, **opts)
-    theta = full(x)
-    chi2 = float(2.0 * cost)
+        t_mode[0] = False
+        x0 = scipy.optimize.least_squares(resid, x0, **opts).x
+        t_mode[0] = True
+    sol = scipy.optimize.least_squares(resid, x0, **opts)
+    theta = full(sol.x)
+    chi2 = float(2.0 * sol.cost)
     dof = 2 * f.size - int(free.sum())
     if student:
         # Fisher information of the bivariate-t location: (nu + 2)/(nu + 4) J^T J (J of the Gaussian residual)
-        e, J = prob.gaussian(x)
-        J = J * math.sqrt((nu + 2.0) / (nu + 4.0))
-        sum_r = float(np.dot(e, e))
+        e, Jc = whitened(sol.x, True)
+        J = np.vstack([Jc.real, Jc.imag]) * math.sqrt((nu + 2.0) / (nu + 4.0))
+        sum_r = float(np.sum(np.abs(e) ** 2))
     else:
-        J, sum_r = J_opt, chi2
+        J, sum_r = sol.jac, chi2
     try:
         cov_free = np.linalg.pinv(J.T @ J)
     except np.linalg.LinAlgError:  # pragma: no cover - pinv is robust
@@ -308,5 +359,5 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     if not fit_delay:
         cov[-1, -1] = np.nan
     return MlFit(model=_unpack(theta, np.nan_to_num(cov, nan=0.0) if fit_delay else cov, dt), theta=theta,
-                 cov=cov, chi2=chi2, dof=dof, n_pairs=len(init.robot_pairs), success=status > 0, var_dof=nu,
+                 cov=cov, chi2=chi2, dof=dof, n_pairs=len(init.robot_pairs), success=bool(sol.success), var_dof=nu,
                  sum_r=sum_r)
