@@ -364,6 +364,7 @@ class DofIdentifier:
 
         fits: dict[int, MlFit] = {}
         notes: list[str] = []
+        closed_loop = self.estimator_ in ("two-stage", "indirect")
         candidates = [self.n_pairs] if self.n_pairs is not None else list(range(0, self.max_pairs + 1))
         for k in candidates:
             init, why = _init_from_sk(frf, k)
@@ -402,6 +403,8 @@ class DofIdentifier:
             for n_bases, n_peaks in ((1, 1), (N_GROW_BASES, N_GROW_PEAKS), (1, 0)):
                 if k - 1 not in fits or not suspicious(k, strict=n_peaks != 1):
                     break
+                if n_peaks == 0 and not closed_loop and fits[k - 1].reduced_chi2 <= GRID_MIN_REDUCED_CHI2:
+                    break  # open loop, one pair less already explains the data: no pair missing to search for
                 for b, base in enumerate(sorted(pool.get(k - 1, []), key=lambda g: g.chi2)[:n_bases]):
                     starts = _grown(base.model, frf, n_peaks) if n_peaks else _grid_starts(base.model, frf)
                     for j, init in enumerate(starts):
@@ -524,6 +527,13 @@ def _init_peak(frf: Frf) -> DofModel:
 
 #: growth starts: residual peaks tried per lower-order fit, and how many lower-order fits are grown
 N_GROW_PEAKS, N_GROW_BASES = 3, 2
+#: In open loop the log-grid pass (``_grid_starts``) for order k runs only when the best fit of
+#: k - 1 pairs leaves chi2/dof above this: there the residual peaks point at a missing pair, and
+#: when chi2/dof is at the noise level there is none to find, so the 32 grid fits were only
+#: discarded (32 of 42 fits per DOF on plants with one pair). Closed loop always runs it: there a
+#: missing pair can leave chi2/dof near 1 (conservative closed-loop variances: 1.2 for the 0-pair
+#: fit of drawn rig 22 against 0.4 at the true basin) with no residual peak at it.
+GRID_MIN_REDUCED_CHI2 = 1.5
 
 
 def _residual_peaks(r: np.ndarray, f_hz: np.ndarray, n: int, min_sep: float = 0.05) -> list[float]:
