@@ -159,7 +159,7 @@ def _first_calls(path: Path) -> tuple[float, float]:
 
 
 def _level_sweep(frames: dict[str, np.ndarray], tmp: Path, repeat: int, t_default: float, size_default: int,
-                 floor_default: float) -> None:
+                 floor_default: float, compiled_default: float) -> None:
     """The same log at other zstd levels: file size, decompression alone and read_log (default
     numpy path, and the compiled pass forced) side by side, to show what the rows/s target costs
     in compression on this machine."""
@@ -172,7 +172,7 @@ def _level_sweep(frames: dict[str, np.ndarray], tmp: Path, repeat: int, t_defaul
     rows = []
     for level in (3, DEFAULT_ZSTD_LEVEL, -9, -25, -50):
         if level == DEFAULT_ZSTD_LEVEL:
-            rows.append((level, size_default, floor_default, t_default, None))
+            rows.append((level, size_default, floor_default, t_default, compiled_default))
             continue
         p = tmp / f"ingest_level{level}.mcap"
         _write(p, frames, zstd_level=level)
@@ -182,9 +182,8 @@ def _level_sweep(frames: dict[str, np.ndarray], tmp: Path, repeat: int, t_defaul
         rows.append((level, p.stat().st_size, t_dec, t_read, t_comp))
         p.unlink()
     for level, size, t_dec, t_read, t_comp in rows:
-        comp = "" if t_comp is None else f"{n / t_comp / 1e6:7.2f} M"
         print(f"    {level:>6} {size / 1e6:8.1f} {size / (n * 132):7.0%} {n / t_dec / 1e6:9.2f} M {n / t_read / 1e6:7.2f} M "
-              f"{comp:>9}")
+              f"{n / t_comp / 1e6:7.2f} M")
 
 
 def _best(fn, repeat: int):
@@ -257,7 +256,7 @@ def main(argv=None) -> int:
                 t_comp, _ = _best(lambda: _read_with_threshold(path, 0), args.repeat)
                 print(f"  read_log, compiled pass forced (warm; default only from {COMPILED_MIN_ROWS / 1e6:g} M rows): "
                       f"{t_comp:.3f} s = {n / t_comp / 1e6:.2f} M rows/s")
-                _level_sweep(frames, Path(tmp), args.repeat, t_ours, size, t_floor)
+                _level_sweep(frames, Path(tmp), args.repeat, t_ours, size, t_floor, t_comp)
                 t_cold, t_cached = _first_calls(path)
                 print(f"  read_log in a new process    : {t_cold:7.3f} s with an empty numba cache, "
                       f"{t_cached:.3f} s with the cache (imports included; what one CLI call pays)")

@@ -392,7 +392,7 @@ class DofIdentifier:
             # in squared whitened residual sum_r (the t likelihood's chi2 compresses the large residuals
             # of a missing pair logarithmically, which made this test fire 1.5x as often)
             return k not in fits or (k - 1 in fits and (fits[k].sum_r > 0.9 * fits[k - 1].sum_r
-                                                         or (not strict and fits[k].reduced_chi2 > 1.5)))
+                                                         or (not strict and fits[k].reduced_chi2 > UNEXPLAINED_REDUCED_CHI2)))
 
         for k in candidates:
             # first the best lower-order fit at its largest residual peak; more peaks and fits only
@@ -403,7 +403,7 @@ class DofIdentifier:
             for n_bases, n_peaks in ((1, 1), (N_GROW_BASES, N_GROW_PEAKS), (1, 0)):
                 if k - 1 not in fits or not suspicious(k, strict=n_peaks != 1):
                     break
-                if n_peaks == 0 and not closed_loop and fits[k - 1].reduced_chi2 <= GRID_MIN_REDUCED_CHI2:
+                if n_peaks == 0 and not closed_loop and fits[k - 1].reduced_chi2 <= UNEXPLAINED_REDUCED_CHI2:
                     break  # open loop, one pair less already explains the data: no pair missing to search for
                 for b, base in enumerate(sorted(pool.get(k - 1, []), key=lambda g: g.chi2)[:n_bases]):
                     starts = _grown(base.model, frf, n_peaks) if n_peaks else _grid_starts(base.model, frf)
@@ -416,7 +416,8 @@ class DofIdentifier:
                             fits[k] = fit
         for k in sorted(candidates, reverse=True):
             if (k in fits and k - 1 in candidates and fits[k].model.robot_pairs
-                    and (k - 1 not in fits or fits[k - 1].reduced_chi2 > 1.5 or fits[k].cancelling_zeros())):
+                    and (k - 1 not in fits or fits[k - 1].reduced_chi2 > UNEXPLAINED_REDUCED_CHI2
+                         or fits[k].cancelling_zeros())):
                 for init in _shrunk(fits[k].model):
                     fit = fit_ml(init)
                     if k - 1 not in fits or fit.chi2 < fits[k - 1].chi2 * (1 - 1e-9):
@@ -527,13 +528,14 @@ def _init_peak(frf: Frf) -> DofModel:
 
 #: growth starts: residual peaks tried per lower-order fit, and how many lower-order fits are grown
 N_GROW_PEAKS, N_GROW_BASES = 3, 2
-#: In open loop the log-grid pass (``_grid_starts``) for order k runs only when the best fit of
-#: k - 1 pairs leaves chi2/dof above this: there the residual peaks point at a missing pair, and
-#: when chi2/dof is at the noise level there is none to find, so the 32 grid fits were only
-#: discarded (32 of 42 fits per DOF on plants with one pair). Closed loop always runs it: there a
-#: missing pair can leave chi2/dof near 1 (conservative closed-loop variances: 1.2 for the 0-pair
-#: fit of drawn rig 22 against 0.4 at the true basin) with no residual peak at it.
-GRID_MIN_REDUCED_CHI2 = 1.5
+#: chi2/dof above which a fit counts as not explaining the data (the order search's tests: widen the
+#: growth starts, try dropping a pair, run the grid pass). In open loop the log-grid pass
+#: (``_grid_starts``) for order k runs only when the best fit of k - 1 pairs leaves more than this:
+#: there the residual peaks point at a missing pair, and at the noise level there is none to find, so
+#: the 32 grid fits were only discarded (32 of 42 fits per DOF on plants with one pair). Closed loop
+#: always runs it: there a missing pair can leave chi2/dof near 1 (conservative closed-loop variances:
+#: 1.2 for the 0-pair fit of drawn rig 22 against 0.4 at the true basin) with no residual peak at it.
+UNEXPLAINED_REDUCED_CHI2 = 1.5
 
 
 def _residual_peaks(r: np.ndarray, f_hz: np.ndarray, n: int, min_sep: float = 0.05) -> list[float]:

@@ -290,7 +290,7 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
         th[free] = x
         return th
 
-    nu = float(getattr(frf, "var_dof", math.inf))
+    nu = float(frf.var_dof)
     if not nu > 2:
         raise SysidError(f"frf.var_dof (degrees of freedom of the line variances) must be > 2 or inf; found {nu!r}")
     student = not math.isinf(nu)
