@@ -9,6 +9,7 @@ from logging_io.checks import PLAUSIBLE_RANGES, ChannelStats, CheckReport, Findi
 from logging_io.errors import (
     LogArgumentError,
     LogChannelError,
+    LogDependencyError,
     LogDamagedError,
     LogError,
     LogFileError,
@@ -86,6 +87,7 @@ __all__ = [
     "LogChannelError",
     "LogFrameError",
     "LogArgumentError",
+    "LogDependencyError",
     "LogSalvageWarning",
     "convert",
     "import_file",

@@ -117,8 +117,13 @@ def decompress(ref: ChunkRef, data: bytes, max_bytes: int, out: bytearray | None
     elif ref.compression == "lz4":
         try:
             import lz4.frame
-        except ImportError:  # pragma: no cover - lz4 is a test extra
-            raise ChunkDamage("lz4-compressed chunk but the lz4 package is not installed (pip install lz4)") from None
+        except ImportError:  # lz4 is a runtime dependency; a broken install must not look like damage
+            from logging_io.errors import LogDependencyError
+
+            raise LogDependencyError(
+                f"chunk at byte {ref.file_offset} is lz4-compressed; expected the 'lz4' package (a dependency "
+                "of esu-toolkit) but it is not installed. Run `pip install lz4` (or reinstall esu-toolkit)"
+            ) from None
         try:
             declared = lz4.frame.get_frame_info(data).get("content_size", 0)
             if declared and declared != size:  # refuse before lz4 allocates what the frame declares

@@ -19,6 +19,7 @@ __all__ = [
     "LogChannelError",
     "LogFrameError",
     "LogArgumentError",
+    "LogDependencyError",
     "LogSalvageWarning",
 ]
 
@@ -57,6 +58,10 @@ class LogFrameError(LogError, EsuValueError):
 
 class LogArgumentError(LogError, EsuValueError):
     """An argument of :func:`~logging_io.read_log` or :class:`~logging_io.LogWriter` is invalid."""
+
+
+class LogDependencyError(LogError, ImportError):
+    """A package the file needs (e.g. ``lz4`` for lz4-compressed chunks) is not installed."""
 
 
 class LogSalvageWarning(UserWarning):
