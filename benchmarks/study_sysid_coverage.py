@@ -9,7 +9,7 @@ and, per observable truth pair (pole/zero separation > 0.3 %), its pole/zero f a
 
 Run: ``.venv/bin/python benchmarks/study_sysid_coverage.py [n_seeds] [--jobs J] [--out FILE.json]
 [--scenarios a,b,...] [--first S]``. ``--shipped-rig --seeds 1,2,3`` instead re-runs each scenario's
-*shipped* rig (its ``truth_seed`` and logged controller) with the given noise seeds (the README's
+*shipped* rig (its ``truth_seed`` and logged controller) with the given noise seeds (e.g.
 "seeds 1-5" of the closed-loop design); ``--shipped`` identifies the shipped logs themselves. Prints per scenario and quantity the coverage at 1/2/3 sigma,
 the worst |z|, missed and spurious pairs; writes every row to ``--out`` (default
 ``/tmp/sysid_coverage.json``).

@@ -6,7 +6,7 @@ Sources
   dynamics" (UR support article, UR10 / CB3 DH table): ``d1 = 0.1273``, ``a2 = -0.612``,
   ``a3 = -0.5723``, ``d4 = 0.163941``, ``d5 = 0.1157``, ``d6 = 0.0922`` m; masses
   ``7.1, 12.7, 4.27, 2.0, 2.0, 0.365`` kg. (The CB3 manual differs at the mm level; ROS
-  ``ur_description`` lists other masses -- see DESIGN.md, "Robot data for the simulator".)
+  ``ur_description`` lists other masses; the UR support article is used.)
 * Centres of mass: the same UR page lists the upper-arm centre of mass 0.38 m and the forearm
   centre of mass 0.24 m from their proximal joints (ROS ``ur_description`` / robotics-toolbox
   agree within a few cm).

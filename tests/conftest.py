@@ -13,7 +13,7 @@ CONFORMANCE = SHARED / "mcap-conformance"
 
 @pytest.fixture
 def conformance_dir() -> Path:
-    """The MCAP conformance corpus in ``../shared``; skips when it is absent."""
+    """The MCAP conformance corpus in the shared reference data next to the repository; skips when absent."""
     if not CONFORMANCE.is_dir():
-        pytest.skip(f"MCAP conformance corpus not found at {CONFORMANCE} (../shared is absent)")
+        pytest.skip(f"MCAP conformance corpus not found at {CONFORMANCE} (the shared reference data next to the repository is absent)")
     return CONFORMANCE

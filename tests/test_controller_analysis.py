@@ -171,7 +171,7 @@ def test_p_only_delay_free_resonance_near_120_hz_lightly_damped():
 
 @pytest.mark.parametrize("ratio, stable", [(0.03, False), (0.05, True), (0.95, True), (0.97, False)])
 def test_ppf_gain_window_of_pi_plus_ppf(ratio, stable):
-    """DESIGN.md: with a 5 Hz integral corner PI + PPF is stable for about 0.04 < g/((k+kp) w_c^2) < 0.96."""
+    """Design estimate: with a 5 Hz integral corner PI + PPF is stable for about 0.04 < g/((k+kp) w_c^2) < 0.96."""
     spec = LoopSpec(NOMINAL, _params(ratio, 5.0), fs_hz=None, delay_samples=0)
     assert closed_loop_poles(spec).stable is stable
 

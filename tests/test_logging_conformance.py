@@ -1,6 +1,7 @@
 """The MCAP conformance corpus: the general reader path returns exactly the expected messages.
 
-Every ``.mcap`` in ``../shared/mcap-conformance/data`` comes with a ``.json`` listing the records a
+Every ``.mcap`` in the corpus (``mcap-conformance/data`` in the shared reference data next to the
+repository) comes with a ``.json`` listing the records a
 conforming reader must produce. For each file, ``read_log`` must not fail and must return, per
 topic and in file order, exactly the expected messages (log/publish time, sequence, data bytes).
 """

@@ -113,7 +113,7 @@ def test_topics_and_time_window(tmp_path, frames):
 
 
 def test_time_order_across_channels(tmp_path, frames):
-    """Messages are written in log-time order across channels (DESIGN.md section 3)."""
+    """Messages are written in log-time order across channels (the log format requires it)."""
     from mcap.reader import make_reader
 
     p = tmp_path / "o.mcap"

@@ -3,7 +3,7 @@
 Truth: the simulator's exact linearization (``run.truth["plant_model"]``) of rigs drawn from the
 parameter ranges (``truth_seed``) at the shipped pose b open-loop design (6 s, 3 periods of 2 s,
 2 fitted). ``benchmarks/study_sysid_coverage.py`` runs the same comparison on 25 rigs at every
-pose and in closed loop (numbers in the README).
+pose and in closed loop (numbers in docs/sysid.md).
 """
 
 from __future__ import annotations
