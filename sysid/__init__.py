@@ -10,6 +10,7 @@ from sysid.errors import ModelError, SysidError, SysidWarning
 from sysid.excitation import Excitation, log_chirp, multisine, prbs, scale_to_limits
 from sysid.frf import Frf, frf_periodic, frf_welch, frf_welch_matrix, transient_periods
 from sysid.identify import DofIdentifier
+from sysid.lpm import frf_lpm
 from sysid.ml import MlFit, ml_fit
 from sysid.model import (
     SCHEMA_VERSION,
@@ -55,6 +56,7 @@ __all__ = [
     "dof_signals",
     "frf_indirect",
     "frf_indirect_periodic",
+    "frf_lpm",
     "frf_periodic",
     "frf_two_stage",
     "frf_welch",

@@ -3,7 +3,8 @@
 * :func:`frf_periodic` — leakage-free period averaging for periodic excitation; the noise
   variance of every line comes from the spread between periods (errors-in-variables form, so it
   stays consistent when the input is measured in closed loop).
-* :func:`frf_welch` — H1, H2 or Hv from Welch-averaged (cross-)spectra for non-periodic data.
+* :func:`frf_welch` — H1, H2 or Hv from Welch-averaged (cross-)spectra for non-periodic data
+  (leakage-biased on lightly damped modes; :func:`sysid.lpm.frf_lpm` is the default for such data).
 * :func:`frf_welch_matrix` — the multi-input H1 matrix ``H = G_yu G_uu^-1`` (2x2 when both
   actuators are excited with independent signals).
 """
@@ -40,7 +41,8 @@ class Frf:
     n_avg : int
         Number of averages (periods or Welch segments).
     method : str
-        ``"periodic"``, ``"H1"``, ``"H2"``, ``"Hv"``, ``"two-stage"``, ``"indirect"``.
+        ``"periodic"``, ``"lpm"`` (:func:`sysid.lpm.frf_lpm`), ``"H1"``, ``"H2"``, ``"Hv"``, ``"two-stage"``,
+        ``"indirect"``.
     fs_hz : float
         Sample rate of the data [Hz].
     u_power : ndarray, shape (n_f,)

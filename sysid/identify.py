@@ -18,6 +18,7 @@ import numpy as np
 from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.errors import SysidError, SysidWarning
 from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch, transient_periods
+from sysid.lpm import frf_lpm
 from sysid.ml import MlFit, ml_fit
 from sysid.model import DofModel, PlatformMode, RobotPair
 from sysid.rational import complex_modes
@@ -77,10 +78,13 @@ class DofIdentifier:
         among the ML fits, cross-checked with the stabilization diagram.
     max_pairs : int
         Largest number of pairs tried.
-    estimator : {"auto", "periodic", "H1", "H2", "Hv", "two-stage", "indirect"}
+    estimator : {"auto", "periodic", "lpm", "H1", "H2", "Hv", "two-stage", "indirect"}
         FRF estimator. ``auto``: ``indirect`` when the excitation ``r`` and the controller are
         both given (closed loop, fitted in the closed-loop domain), else ``periodic`` when the
-        excitation description says periodic, else ``two-stage`` when ``r`` is given, else ``H1``.
+        excitation description says periodic, else ``two-stage`` when ``r`` is given, else ``lpm``
+        (local polynomial method, :func:`sysid.lpm.frf_lpm`: any excitation, full resolution,
+        leakage removed, honest per-line variance). ``H1``/``H2``/``Hv`` are Welch estimates
+        (leakage-biased on lightly damped modes; kept for comparison).
     nperseg : int or None
         Welch segment length [samples] (default: ``fs / resolution_hz`` or ``n // 8``).
     resolution_hz : float or None
@@ -172,7 +176,7 @@ class DofIdentifier:
             if r is not None and controller_frf is not None:
                 est = "indirect"
             else:
-                est = "periodic" if periodic else ("two-stage" if r is not None else "H1")
+                est = "periodic" if periodic else ("two-stage" if r is not None else "lpm")
         self.estimator_ = est
         if est == "periodic":
             if not periodic:
@@ -204,6 +208,9 @@ class DofIdentifier:
                 f"{2 * nperseg / fs_hz:.1f} s needed for {fs_hz / nperseg:.3g} Hz lines. Record longer or coarser lines."
             )
         sl = slice(s0, n_fit)
+        if est == "lpm":
+            lo, hi = map(float, self.band_hz)
+            return frf_lpm(u[sl], y[sl], fs_hz, band_hz=(lo, hi))
         if est in ("H1", "H2", "Hv"):
             return frf_welch(u[sl], y[sl], fs_hz, nperseg=nperseg, estimator=est)
         if r is None:
@@ -220,7 +227,7 @@ class DofIdentifier:
                 den = 1.0 - P.H * K
                 self._closed_T = replace(P, H=P.H / den, var=P.var / np.abs(den) ** 4)
             return P
-        raise SysidError(f"unknown estimator {est!r}; expected auto, periodic, H1, H2, Hv, two-stage or indirect")
+        raise SysidError(f"unknown estimator {est!r}; expected auto, periodic, lpm, H1, H2, Hv, two-stage or indirect")
 
     def _check_band(self, frf: Frf) -> Frf:
         lo, hi = map(float, self.band_hz)
@@ -441,8 +448,8 @@ class DofIdentifier:
 
         # Welch FRFs carry leakage bias that their coherence-based variance ignores, so BIC over-fits
         # there: only orders whose poles all appear stable in the stabilization diagram are eligible.
-        # Periodic FRFs are leakage-free (variance trustworthy): BIC decides alone.
-        leaky = not frf.method.endswith("periodic")
+        # Periodic and LPM FRFs are leakage-free (variance trustworthy): BIC decides alone.
+        leaky = not (frf.method.endswith("periodic") or frf.method == "lpm")
         eligible = [k for k in fits if supported(k) == 1 + k] if leaky else []
         chosen = min(eligible or list(bic), key=bic.get)
         if eligible and min(bic, key=bic.get) not in eligible:

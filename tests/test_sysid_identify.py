@@ -183,7 +183,7 @@ def test_other_excitations_and_sample_rates(kind):
     elif kind == "prbs":
         e = prbs(FS, 12, 50, clock_divider=10, amplitude=0.2)
         x, desc = e.signal[: int(45 * FS)], e.description
-    elif kind == "noise":  # non-periodic: Welch H1
+    elif kind == "noise":  # non-periodic: local polynomial method
         x, nperseg = 0.3 * rng.standard_normal(int(60 * FS)), int(20 * FS)
     else:  # another sample rate
         fs = 2000.0
@@ -194,7 +194,7 @@ def test_other_excitations_and_sample_rates(kind):
         warnings.simplefilter("ignore")
         idf = DofIdentifier(nperseg=nperseg).fit(x, y, fs, excitation=desc)
     m, q = idf.model_, truth.robot_pairs[0]
-    assert idf.estimator_ == ("H1" if kind == "noise" else "periodic")
+    assert idf.estimator_ == ("lpm" if kind == "noise" else "periodic")
     assert idf.order_ == 1, idf.order_reason_
     assert rel_err(m.platform.f_hz, truth.platform.f_hz) < 1e-3
     assert rel_err(m.platform.zeta, truth.platform.zeta) < 0.1
