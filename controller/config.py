@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from controller.errors import ConfigError
+from esu.core.dofs import DOFS
+from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A, DEFAULT_FS_HZ
 from esu.jsonio import check_major_version, loads_object
 
 __all__ = ["SCHEMA_VERSION", "DofControllerParams", "ControllerConfig"]
@@ -131,10 +133,10 @@ class ControllerConfig:
 
     tau: DofControllerParams
     phi: DofControllerParams
-    fs_hz: float = 5000.0
-    d_m: float = 0.06
-    actuator_arm_m: float = 0.03
-    force_constant_n_per_a: float | tuple[float, float] = 10.0
+    fs_hz: float = DEFAULT_FS_HZ
+    d_m: float = DEFAULT_D_M
+    actuator_arm_m: float = DEFAULT_ACTUATOR_ARM_M
+    force_constant_n_per_a: float | tuple[float, float] = DEFAULT_FORCE_CONSTANT_N_PER_A
     f_peak_n: float = 35.0
     f_rms_n: float = 20.0
     thermal_time_constant_s: float = 10.0
@@ -145,7 +147,7 @@ class ControllerConfig:
     transfer: str = "integrator"
 
     def __post_init__(self) -> None:
-        for name in ("tau", "phi"):
+        for name in DOFS:
             if not isinstance(getattr(self, name), DofControllerParams):
                 raise ConfigError(
                     f"{name} must be DofControllerParams; found {type(getattr(self, name)).__name__}"
@@ -173,7 +175,7 @@ class ControllerConfig:
                 f"f_rms_n ({self.f_rms_n} N) must not exceed f_peak_n ({self.f_peak_n} N); check the actuator data"
             )
         nyq = math.pi * self.fs_hz
-        for name in ("tau", "phi"):
+        for name in DOFS:
             p = getattr(self, name)
             if p.omega_c >= nyq:
                 raise ConfigError(
@@ -189,7 +191,7 @@ class ControllerConfig:
 
     def dof(self, name: str) -> DofControllerParams:
         """Gains of DOF ``name`` (``"tau"`` or ``"phi"``)."""
-        if name not in ("tau", "phi"):
+        if name not in DOFS:
             raise ConfigError(f"DOF must be 'tau' or 'phi'; found {name!r}")
         return getattr(self, name)
 
@@ -220,7 +222,7 @@ class ControllerConfig:
         unknown = sorted(set(body) - names)
         if unknown:
             raise ConfigError(f"controller config has unknown fields {unknown}; known: {sorted(names)}")
-        for dof in ("tau", "phi"):
+        for dof in DOFS:
             if dof not in body:
                 raise ConfigError(f"controller config lacks '{dof}' (the gains of that DOF)")
             try:

@@ -31,6 +31,7 @@ from controller.response import (
     plant_response,
     ss_response,
 )
+from esu.core.rigconfig import DEFAULT_FS_HZ
 from sysid.model import DofModel, StateSpaceArrays
 
 __all__ = [
@@ -57,10 +58,10 @@ class LoopSpec:
 
     plant: PlantLike
     params: DofControllerParams
-    fs_hz: float | None = 5000.0
+    fs_hz: float | None = DEFAULT_FS_HZ
     delay_samples: int = 1
     method: str = "tustin"
-    controller_fs_hz: float = 5000.0
+    controller_fs_hz: float = DEFAULT_FS_HZ
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, DofControllerParams):

@@ -10,12 +10,12 @@ import numpy as np
 from controller.config import ControllerConfig
 from controller.discretize import INTEGRATOR_STATE, config_dof_discrete
 from controller.transform import allocation_matrix, allocation_matrix_inverse, sensor_matrix
+from esu.core.dofs import DOFS
 from sysid.model import StateSpaceArrays
 
 __all__ = ["StabilizerMatrices", "stabilizer_matrices", "DOFS"]
 
 #: order of the DOF everywhere in stacked arrays
-DOFS = ("tau", "phi")
 
 
 @dataclass(frozen=True, eq=False)

@@ -41,6 +41,8 @@ from controller.config import ControllerConfig, DofControllerParams
 from controller.errors import TuningError
 from controller.loop import LoopSpec, Margins, closed_loop_poles, loop_response, margins, noise_rms_gain
 from controller.response import plant_response
+from esu.core.dofs import DOFS
+from esu.core.rigconfig import DEFAULT_FS_HZ
 from sysid.model import DofModel, PlantModel
 
 __all__ = ["STRATEGIES", "TuningOptions", "DofTuning", "TuningResult", "tune", "tune_dof", "resonance"]
@@ -193,7 +195,7 @@ def tune_dof(
     dof: str,
     options: TuningOptions,
     *,
-    fs_hz: float = 5000.0,
+    fs_hz: float = DEFAULT_FS_HZ,
     delay_samples: int = 1,
     method: str = "tustin",
 ) -> DofTuning:
@@ -565,7 +567,7 @@ def tune(
     cfg = (base or ControllerConfig(tau=placeholder, phi=placeholder)).replace(**config_fields)
     res = {
         dof: tune_dof(plant.dof(dof), dof, o, fs_hz=cfg.fs_hz, delay_samples=cfg.delay_samples, method=cfg.discretization)
-        for dof in ("tau", "phi")
+        for dof in DOFS
     }
     cfg = cfg.replace(tau=res["tau"].params, phi=res["phi"].params)
     steps = res["tau"].steps + res["phi"].steps

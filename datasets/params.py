@@ -18,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from datasets.errors import DatasetError
+from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A, DEFAULT_FS_HZ
 from esu.jsonio import check_major_version
 
 __all__ = ["SCHEMA_VERSION", "TruthParams", "RigConfig", "PARAM_RANGES", "JOINT_STIFFNESS_NM_PER_RAD",
@@ -255,11 +256,11 @@ class RigConfig:
         controller knows it). The first robot mode drops to 8.7 Hz at 1.05 m reach with 5 kg.
     """
 
-    fs_hz: float = 5000.0
+    fs_hz: float = DEFAULT_FS_HZ
     substeps: int = 4
-    d_m: float = 0.06
-    actuator_arm_m: float = 0.03
-    force_constant_n_per_a: float = 10.0
+    d_m: float = DEFAULT_D_M
+    actuator_arm_m: float = DEFAULT_ACTUATOR_ARM_M
+    force_constant_n_per_a: float = DEFAULT_FORCE_CONSTANT_N_PER_A
     f_peak_n: float = 35.0
     stroke_m: float = 2.5e-3
     stop_stiffness_n_per_m: float = 2.0e6

@@ -25,6 +25,7 @@ import scipy.linalg
 
 from datasets.errors import SimulationError
 from datasets.physics import LinearModel
+from esu.core.dofs import DOFS
 from sysid.model import DofModel, PlantModel, PlatformMode, Provenance, RobotPair
 
 __all__ = ["dof_channel", "plant_model_from_linear", "plant_fit_error", "PlantFitError", "FIT_BAND_HZ"]
@@ -68,7 +69,7 @@ def plant_model_from_linear(lin: LinearModel, current_time_constant_s: float, *,
                             min_effect: float = 0.003, source: str = "simulator truth") -> PlantModel:
     """The :class:`sysid.PlantModel` of both DOF from the full linear model ``lin``."""
     dofs = {}
-    for dof in ("tau", "phi"):
+    for dof in DOFS:
         A, b, c = dof_channel(lin, dof)
         gain = float(-c @ np.linalg.solve(A, b))
         if not gain > 0:
@@ -134,7 +135,7 @@ def plant_fit_error(model: PlantModel, lin: LinearModel, n: int = 800) -> PlantF
     f = np.geomspace(*FIT_BAND_HZ, n)
     H = lin.frequency_response(f)
     out = {}
-    for j, dof in enumerate(("tau", "phi")):
+    for j, dof in enumerate(DOFS):
         Hm = model.dof(dof).frequency_response(f)
         out[dof] = float(np.max(np.abs(Hm - H[:, j, j]) / np.abs(H[:, j, j])))
     return PlantFitError(**out)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from datasets.errors import DatasetError
+from esu.core.rigconfig import rig_config
 
 __all__ = ["plot_log", "error_traces"]
 
@@ -23,7 +24,7 @@ def error_traces(log: Any) -> dict[str, np.ndarray]:
     ``i_l``, ``i_r`` [A] and ``mode``.
     """
     st = log.stabilizer
-    d = float(log.config.get("d_m", 0.06))
+    d = rig_config(log, error=DatasetError).d_m
     t = st["t"].to_numpy()
     xl, xr = st["x_l"].to_numpy(), st["x_r"].to_numpy()
     out = {
@@ -54,7 +55,7 @@ def plot_log(log: Any, *, title: str | None = None):
     tr = error_traces(log)
     mode = str(log.config.get("mode", ""))
     fig, ax = plt.subplots(4, 1, figsize=(10, 9), sharex=True, gridspec_kw={"height_ratios": [3, 3, 2, 1]})
-    half_d = float(log.config.get("d_m", 0.06)) / 2
+    half_d = rig_config(log, error=DatasetError).d_m / 2
     if "e_tau" in tr:
         tt = tr["t_truth"]
         ax[0].plot(tt, -tr["flange_tau"] * 1e6, color="tab:orange", lw=0.8, label="flange (springs blocked): -flange_tau")

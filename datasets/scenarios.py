@@ -12,10 +12,12 @@ from typing import Any
 from datasets.errors import DatasetError, UnknownDatasetError
 from datasets.kinematics import PATH_X_M, POSES
 from datasets.trajectory import Move, Trajectory
+from esu.core.modes import Mode
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario", "MODES"]
 
-MODES = ("off", "stabilizing", "ident_open", "ident_closed", "blocked")
+#: The unit mode names (:class:`esu.core.Mode`).
+MODES = Mode.names()
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from datasets.kinematics import pose_q
 from datasets.params import RigConfig, TruthParams
 from datasets.plant import plant_fit_error, plant_model_from_linear
 from datasets.scenarios import Scenario, get_scenario
+from esu.core.dofs import DOFS
 
 __all__ = ["SimResult", "simulate", "truth_plant", "nominal_controller", "SIMULATOR_VERSION"]
 
@@ -116,7 +117,7 @@ def truth_plant(truth: TruthParams, rig: RigConfig, q_cmd: np.ndarray):
 def _plant_summary(model) -> dict[str, Any]:
     """Per-DOF ``platform: {f_hz, zeta}``, ``robot_pairs: [...]`` (the keys of ``esu identify --json``)."""
     out = {}
-    for dof in ("tau", "phi"):
+    for dof in DOFS:
         m = model.dof(dof)
         out[dof] = {
             "platform": {"f_hz": m.platform.f_hz, "zeta": m.platform.zeta},

@@ -4,6 +4,6 @@ The library lives in the packages ``logging_io``, ``sysid``, ``controller``, ``r
 ``datasets``; this package only holds what they all share (the error base) and the thin CLI.
 """
 
-from esu.errors import EsuError
+from esu.core.errors import EsuError
 
 __all__ = ["EsuError"]

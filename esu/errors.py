@@ -1,22 +1,7 @@
-"""The toolkit's one error family.
-
-Every error the toolkit raises on purpose derives from :class:`EsuError`. Package-specific
-subclasses also inherit the matching builtin (``ValueError``, ``OSError``, ...) so callers that
-catch builtins keep working. Messages say what was expected, what was found and what to do.
-"""
+"""The toolkit's one error family (defined in :mod:`esu.core.errors`; this path is kept for callers)."""
 
 from __future__ import annotations
 
-__all__ = ["EsuError", "EsuValueError", "EsuIOError"]
+from esu.core.errors import EsuError, EsuIOError, EsuSchemaError, EsuValueError, ModeError, RigConfigError
 
-
-class EsuError(Exception):
-    """Base class of every error the ESU toolkit raises on purpose."""
-
-
-class EsuValueError(EsuError, ValueError):
-    """An argument or a data value is outside what the toolkit accepts."""
-
-
-class EsuIOError(EsuError, OSError):
-    """A file could not be read or written."""
+__all__ = ["EsuError", "EsuValueError", "EsuIOError", "EsuSchemaError", "RigConfigError", "ModeError"]

@@ -114,7 +114,7 @@ def frame_to_records(
                 if f.name == "mode" and n:
                     bad = np.setdiff1d(np.unique(v), [m.value for m in Mode])
                     if bad.size:
-                        Mode.parse(int(bad[0]))  # raises with the list of valid modes
+                        Mode.parse(int(bad[0]), LogFrameError)  # raises with the list of valid modes
                 v = _integer_column(c, v, topic)
             values.append((c, v.astype(base, copy=False)))
 

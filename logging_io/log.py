@@ -7,6 +7,7 @@ from typing import Any, Mapping
 
 import pandas as pd
 
+from esu.core.rigconfig import RigConfig
 from logging_io.checks import CheckReport
 from logging_io.errors import LogChannelError
 from logging_io.schema import TOPIC_ROBOT, TOPIC_STABILIZER, TOPIC_TRUTH
@@ -49,6 +50,8 @@ class Log:
     channels : dict of str -> ChannelInfo
     start_time_ns : int
         The time origin of ``t`` (config ``start_time_ns``, else the first message).
+    rig : esu.core.RigConfig or None
+        The run configuration, typed and validated once (``None`` when the file has no ``esu.config``).
     """
 
     path: str
@@ -59,6 +62,7 @@ class Log:
     checks: CheckReport
     channels: Mapping[str, ChannelInfo] = field(default_factory=dict)
     start_time_ns: int = 0
+    rig: RigConfig | None = None
 
     def topic(self, name: str) -> pd.DataFrame:
         """The DataFrame of topic ``name``; :class:`LogChannelError` naming the available ones if absent."""

@@ -12,8 +12,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from esu.core.jsonio import loads_strict
+from esu.core.rigconfig import (
+    DEFAULT_ACTUATOR_ARM_M,
+    DEFAULT_D_M,
+    DEFAULT_FORCE_CONSTANT_N_PER_A,
+    SOURCES,
+    RigConfig,
+)
 from logging_io.errors import LogFrameError, LogSchemaError
-from logging_io.modes import Mode
 from logging_io.schema import SCHEMA_VERSION
 
 __all__ = [
@@ -23,6 +30,7 @@ __all__ = [
     "CONFIG_DEFAULTS",
     "to_json_value",
     "normalise_config",
+    "parse_config",
     "encode_record",
     "decode_record",
     "check_schema_version",
@@ -30,13 +38,12 @@ __all__ = [
 
 CONFIG_RECORD = "esu.config"
 TRUTH_RECORD = "esu.truth"
-SOURCES = ("simulator", "rig", "import")
-#: Values filled in when a config leaves them out (docs/interfaces.md defaults).
+#: Values filled in when a config leaves them out (docs/interfaces.md defaults; :mod:`esu.core.rigconfig`).
 CONFIG_DEFAULTS: Mapping[str, Any] = {
     "schema_version": SCHEMA_VERSION,
-    "d_m": 0.06,
-    "actuator_arm_m": 0.03,
-    "force_constant_n_per_a": [10.0, 10.0],
+    "d_m": DEFAULT_D_M,
+    "actuator_arm_m": DEFAULT_ACTUATOR_ARM_M,
+    "force_constant_n_per_a": [DEFAULT_FORCE_CONSTANT_N_PER_A, DEFAULT_FORCE_CONSTANT_N_PER_A],
 }
 
 
@@ -75,43 +82,52 @@ def check_schema_version(version: Any, what: str) -> str:
     return version
 
 
-def normalise_config(config: Mapping[str, Any]) -> dict[str, Any]:
-    """Validate a run configuration and fill the documented defaults.
+def parse_config(config: Any, what: str = "run config", error: type[Exception] = LogFrameError, *,
+                 fill_version: bool = True) -> RigConfig:
+    """The typed :class:`~esu.core.RigConfig` of a run configuration, its schema version checked first.
 
-    Required: ``fs_hz`` (> 0) and ``source`` (one of :data:`SOURCES`). Checked when present:
-    ``schema_version``, ``mode`` (a :class:`~logging_io.Mode` name), ``start_time_ns`` (int >= 0),
-    ``d_m``, ``actuator_arm_m`` (> 0), ``force_constant_n_per_a`` (a number or two numbers > 0).
+    Parameters
+    ----------
+    config : mapping
+        The configuration (a writer's dict, or a read ``esu.config`` record).
+    what : str
+        Names it in messages.
+    error : type of Exception
+        Raised for an invalid field (one message naming the field, what was expected and found).
+    fill_version : bool
+        Fill a missing ``schema_version`` with this toolkit's (a writer's dict); ``False`` refuses it
+        (a record read from a file).
+
+    Raises
+    ------
+    LogSchemaError
+        For a missing (with ``fill_version=False``) or other major schema version.
     """
     if not isinstance(config, Mapping):
-        raise LogFrameError(f"expected the run config as a dict; found {type(config).__name__}")
-    cfg = {**CONFIG_DEFAULTS, **to_json_value(dict(config))}
-    check_schema_version(cfg["schema_version"], "run config")
-    missing = [k for k in ("fs_hz", "source") if k not in cfg]
-    if missing:
-        raise LogFrameError(
-            f"run config lacks {missing}; expected at least fs_hz [Hz] and source "
-            f"({', '.join(SOURCES)}). Add them to the config dict."
-        )
-    for key in ("fs_hz", "d_m", "actuator_arm_m"):
-        v = cfg[key]
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-            raise LogFrameError(f"run config {key}: expected a finite number > 0; found {v!r}")
-    kf = cfg["force_constant_n_per_a"]
-    kf = [kf, kf] if isinstance(kf, (int, float)) and not isinstance(kf, bool) else kf
-    if not (isinstance(kf, list) and len(kf) == 2 and all(isinstance(k, (int, float)) and k and k > 0 for k in kf)):
-        raise LogFrameError(
-            f"run config force_constant_n_per_a: expected two numbers > 0 [N/A] (left, right); found {kf!r}"
-        )
-    cfg["force_constant_n_per_a"] = [float(k) for k in kf]
-    if cfg["source"] not in SOURCES:
-        raise LogFrameError(f"run config source: expected one of {SOURCES}; found {cfg['source']!r}")
-    if "mode" in cfg:
-        cfg["mode"] = Mode.parse(cfg["mode"]).name
-    if "start_time_ns" in cfg:
-        s = cfg["start_time_ns"]
-        if not isinstance(s, int) or isinstance(s, bool) or s < 0:
-            raise LogFrameError(f"run config start_time_ns: expected an integer >= 0 [ns]; found {s!r}")
-    return cfg
+        raise error(f"{what}: expected a JSON object (key -> value); found {type(config).__name__}")
+    cfg = to_json_value(dict(config)) if fill_version else dict(config)
+    if fill_version:
+        cfg.setdefault("schema_version", SCHEMA_VERSION)
+    check_schema_version(cfg.get("schema_version"), what)
+    return RigConfig.from_config({**CONFIG_DEFAULTS, **cfg}, what=what, error=error)
+
+
+def normalise_config(config: Mapping[str, Any]) -> dict[str, Any]:
+    """Validate a run configuration and fill the documented defaults (:func:`parse_config`).
+
+    Required: ``fs_hz`` and ``source`` (one of :data:`SOURCES`). Checked when present:
+    ``schema_version``, ``mode`` (a :class:`~logging_io.Mode` name or number), ``start_time_ns``
+    (integer in [0, 2^63)), ``d_m``, ``actuator_arm_m`` (> 0), ``force_constant_n_per_a`` (a
+    number or two numbers > 0); ranges in :mod:`esu.core.limits`.
+    """
+    if isinstance(config, Mapping):
+        missing = [k for k in ("fs_hz", "source") if k not in config]
+        if missing:
+            raise LogFrameError(
+                f"run config lacks {missing}; expected at least fs_hz [Hz] and source "
+                f"({', '.join(SOURCES)}). Add them to the config dict."
+            )
+    return parse_config(config).to_config()
 
 
 def encode_record(value: Mapping[str, Any]) -> dict[str, str]:
@@ -121,10 +137,10 @@ def encode_record(value: Mapping[str, Any]) -> dict[str, str]:
 
 def decode_record(name: str, data: Mapping[str, str]) -> Any:
     """Parse an ``esu.*`` metadata record's ``json`` entry; raise :class:`LogSchemaError` if broken."""
-    try:
-        return json.loads(data["json"])
-    except (KeyError, TypeError, ValueError) as exc:
+    if not isinstance(data, Mapping) or not isinstance(data.get("json"), str):
         raise LogSchemaError(
-            f"metadata record {name!r}: expected a 'json' entry with JSON text; found keys "
-            f"{sorted(data)} ({exc}). The file's metadata is damaged or foreign."
-        ) from None
+            f"metadata record {name!r}: expected a 'json' entry with JSON text; found "
+            f"{sorted(data) if isinstance(data, Mapping) else type(data).__name__}. "
+            "The file's metadata is damaged or foreign."
+        )
+    return loads_strict(data["json"], f"metadata record {name!r}", LogSchemaError)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from esu.core.rigconfig import DEFAULT_FS_HZ
 from logging_io.modes import Mode
 from logging_io.schema import ROBOT_STATE, STABILIZER, TRUTH
 
@@ -18,7 +19,7 @@ def synthetic_frames(
     duration_s: float,
     rng: np.random.Generator,
     *,
-    fs_hz: float = 5000.0,
+    fs_hz: float = DEFAULT_FS_HZ,
     robot_fs_hz: float = 500.0,
     start_time_ns: int = 0,
     truth: bool = True,

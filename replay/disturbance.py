@@ -22,6 +22,8 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from esu.core.modes import Mode
+from esu.core.rigconfig import rig_config
 from replay.errors import ReplayDataError
 from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state, tool_motion
 from replay.loop import simulate_linear
@@ -30,10 +32,6 @@ from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_c
 from sysid.model import PlantModel
 
 __all__ = ["Disturbance", "extract_disturbance", "disturbance_from_log", "run_geometry", "quiet_segment"]
-
-#: unit mode numbers (docs/interfaces.md)
-MODE_BLOCKED = 4
-
 
 @dataclass(frozen=True, eq=False)
 class Disturbance:
@@ -176,19 +174,13 @@ def extract_disturbance(
     return Disturbance(t, w, dd, float(fs_hz), bool(blocked), sensor, (float(q[0]), float(q[1])), source, tool)
 
 
-def run_geometry(config: Mapping[str, Any]) -> dict[str, Any]:
-    """Sample rate, sensor spacing, actuator arm and force constants of a run's configuration."""
-    try:
-        kf = config.get("force_constant_n_per_a", 10.0)
-        kf = [float(kf), float(kf)] if np.isscalar(kf) else [float(v) for v in kf]
-        return {
-            "fs_hz": float(config["fs_hz"]),
-            "d_m": float(config.get("d_m", 0.06)),
-            "actuator_arm_m": float(config.get("actuator_arm_m", 0.03)),
-            "force_constant_n_per_a": kf,
-        }
-    except KeyError as exc:
-        raise ReplayDataError(f"the run configuration lacks {exc}; expected the esu.config keys of docs/interfaces.md") from exc
+def run_geometry(log_or_config: Any) -> dict[str, Any]:
+    """Sample rate, sensor spacing, actuator arm and force constants of a run (a read log or its config).
+
+    Read from the log's :class:`esu.core.RigConfig` (validated once, defaults defined there).
+    """
+    rig = rig_config(log_or_config, error=ReplayDataError)
+    return {**rig.geometry, "force_constant_n_per_a": list(rig.force_constant_n_per_a)}
 
 
 def quiet_segment(robot: Any, *, max_speed_m_s: float = 1e-3, min_s: float = 0.2, margin_s: float = 0.05,
@@ -266,9 +258,9 @@ def disturbance_from_log(
     from its own sensors, so it is not estimated there: pass the reference run's sensor model.
     """
     df = log.stabilizer
-    geo = run_geometry(log.config)
+    geo = run_geometry(log)
     modes = np.asarray(df["mode"]) if "mode" in df else np.zeros(len(df), dtype=int)
-    blocked_frac = float(np.mean(modes == MODE_BLOCKED)) if len(modes) else 0.0
+    blocked_frac = float(np.mean(modes == Mode.blocked)) if len(modes) else 0.0
     if 0.0 < blocked_frac < 1.0:
         raise ReplayDataError(
             f"the run mixes blocked-spring samples ({blocked_frac:.0%}) with free ones; expected one kind. "

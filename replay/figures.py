@@ -7,6 +7,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from esu.core.dofs import DOFS
 from replay.predict import Prediction
 from replay.validation import Validation, error_psd
 
@@ -170,7 +171,7 @@ def model_figure(model: Any, label: str = "", n_draws: int = 30, seed: int = 0):
     rng = np.random.default_rng(seed)
     f = np.logspace(0, math.log10(500.0), 600)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.3))
-    for ax, name, unit in zip(axes, ("tau", "phi"), ("m/N", "rad/(N m)")):
+    for ax, name, unit in zip(axes, DOFS, ("m/N", "rad/(N m)")):
         dof = model.dof(name)
         draws = []
         for _ in range(n_draws):

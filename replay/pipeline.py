@@ -33,8 +33,6 @@ from replay.validation import validate_prediction
 
 __all__ = ["NamedLog", "PipelineResult", "classify", "pair_key", "identify_model", "run_pipeline"]
 
-_MODE_NAMES = {0: "off", 1: "stabilizing", 2: "ident_open", 3: "ident_closed", 4: "blocked"}
-
 
 @dataclass(frozen=True, eq=False)
 class NamedLog:
@@ -96,7 +94,7 @@ def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = 
         for nl in ident:
             if found and choose == "first":
                 break
-            geo = run_geometry(nl.log.config)
+            geo = run_geometry(nl.log)
             say(f"identify: {nl.name}")
             try:
                 idf = PlantIdentifier().fit(
@@ -183,7 +181,7 @@ def run_pipeline(
     ident = [nl for nl in groups["ident"] if ident_names is None or nl.name in ident_names]
     model, label = identify_model(ident, fallback=groups["reference"] + groups["stabilized"], progress=say)
     first = (groups["reference"] + groups["stabilized"])[0]
-    geo = run_geometry(first.log.config)
+    geo = run_geometry(first.log)
     say("tune: PPF + PI on the plant model")
     placeholder = DofControllerParams(kp=0.0)
     base = ControllerConfig(tau=placeholder, phi=placeholder, fs_hz=geo["fs_hz"], d_m=geo["d_m"],

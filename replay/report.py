@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from esu.core.dofs import DOFS
 from replay.errors import ReplayError
 from replay.figures import bode_figure, error_time_figure, model_figure, spectra_figure
 from replay.predict import Prediction
@@ -121,7 +122,7 @@ def _pm(v: float, s: float, fmt: str = ".4g") -> str:
 
 def _model_rows(model: Any) -> list[list[str]]:
     rows = []
-    for name in ("tau", "phi"):
+    for name in DOFS:
         dof = model.dof(name)
         p = dof.platform
         rows.append([name, "platform", _pm(p.f_hz, p.f_hz_std), _pm(p.zeta, p.zeta_std), _pm(p.gain, p.gain_std), ""])
@@ -134,7 +135,7 @@ def _model_rows(model: Any) -> list[list[str]]:
 
 def _controller_rows(config: Any) -> list[list[str]]:
     rows = []
-    for name in ("tau", "phi"):
+    for name in DOFS:
         p = config.dof(name)
         rows.append([name, f"{p.kp:.5g}", f"{p.ki:.5g}", f"{p.g:.5g}", f"{p.omega_c / (2 * math.pi):.2f}", f"{p.zeta_c:.3g}"])
     return rows

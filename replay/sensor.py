@@ -25,8 +25,9 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from replay.errors import ReplayDataError, ReplayInputError
+from esu.core.rigconfig import DEFAULT_FS_HZ
 from esu.jsonio import check_major_version, loads_object
+from replay.errors import ReplayDataError, ReplayInputError
 
 __all__ = ["SENSOR_SCHEMA_VERSION", "NoiseDraw", "SensorModel", "ar_fit", "estimate_quantization", "noise_floor_std",
            "fit_slow_component"]
@@ -140,7 +141,7 @@ class SensorModel:
         gain2 = float(np.sum(np.asarray(h[0]).ravel() ** 2))
         return self.noise_std_m / math.sqrt(gain2)
 
-    def draw(self, n_samples: int, rng: np.random.Generator, fs_hz: float = 5000.0) -> "NoiseDraw":
+    def draw(self, n_samples: int, rng: np.random.Generator, fs_hz: float = DEFAULT_FS_HZ) -> "NoiseDraw":
         """The random numbers of one noise draw of both sensors (see :class:`NoiseDraw`).
 
         ``NoiseDraw.noise()`` forms the noise from them; the replay kernel forms the same noise
@@ -164,7 +165,7 @@ class SensorModel:
             return NoiseDraw(white, gain, slow, b, g, c0)
         return NoiseDraw(white, gain)
 
-    def noise(self, n_samples: int, rng: np.random.Generator, fs_hz: float = 5000.0) -> np.ndarray:
+    def noise(self, n_samples: int, rng: np.random.Generator, fs_hz: float = DEFAULT_FS_HZ) -> np.ndarray:
         """Noise of both sensors, shape ``(n_samples, 2)`` [m] (independent, stationary start)."""
         return self.draw(n_samples, rng, fs_hz).noise()
 

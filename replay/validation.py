@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
+from esu.core.modes import Mode
+from esu.core.rigconfig import rig_config
 from replay.errors import ReplayDataError
 from replay.metrics import ErrorStats, error_stats
 from replay.predict import Prediction
@@ -136,12 +138,11 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
     that run's true error.
     """
     df = measured_log.stabilizer
-    cfg = measured_log.config
-    d_m = float(cfg.get("d_m", 0.06))
-    fs = float(cfg.get("fs_hz", prediction.disturbance.fs_hz))
+    rig = rig_config(measured_log, error=ReplayDataError)
+    d_m, fs = rig.d_m, rig.fs_hz
     if abs(fs - prediction.disturbance.fs_hz) > 1e-6 * fs:
         raise ReplayDataError(f"measured run at {fs} Hz, prediction at {prediction.disturbance.fs_hz} Hz; expected the same rate")
-    if "mode" in df and np.any(np.asarray(df["mode"]) == 4):
+    if "mode" in df and np.any(np.asarray(df["mode"]) == Mode.blocked):
         raise ReplayDataError(f"{name or 'the measured run'} has blocked-spring samples; expected a stabilized run")
     t = np.asarray(df["t"], dtype=float)
     tau_d = np.asarray(df["tau_d"], dtype=float) if "tau_d" in df else 0.0

@@ -26,8 +26,9 @@ from typing import Any, Mapping
 import numpy as np
 import scipy.linalg
 
-from sysid.errors import ModelError
+from esu.core.dofs import DOFS
 from esu.jsonio import check_major_version, loads_object
+from sysid.errors import ModelError
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -351,13 +352,13 @@ class PlantModel:
     provenance: Provenance = field(default_factory=Provenance)
 
     def __post_init__(self) -> None:
-        for name in ("tau", "phi"):
+        for name in DOFS:
             if not isinstance(getattr(self, name), DofModel):
                 raise ModelError(f"{name} must be a DofModel; found {type(getattr(self, name)).__name__}")
 
     def dof(self, name: str) -> DofModel:
         """The model of DOF ``name`` (``"tau"`` or ``"phi"``)."""
-        if name not in ("tau", "phi"):
+        if name not in DOFS:
             raise ModelError(f"DOF must be 'tau' or 'phi'; found {name!r}")
         return getattr(self, name)
 

@@ -8,6 +8,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from esu.core.dofs import DOFS
+from esu.core.modes import IDENT_MODES, Mode
+from esu.core.rigconfig import (
+    DEFAULT_ACTUATOR_ARM_M,
+    DEFAULT_D_M,
+    DEFAULT_FORCE_CONSTANT_N_PER_A,
+    rig_config,
+)
 from sysid.coordinates import currents_to_dof_forces, sensors_to_dof
 from sysid.errors import SysidError, SysidWarning
 from sysid.identify import DofIdentifier
@@ -19,10 +27,6 @@ __all__ = ["PlantIdentifier", "coupling_warning", "dof_signals", "excitation_for
 #: the other DOF's mode closer than this many half-power half-widths (zeta f) biases the platform estimate
 COUPLING_HALF_WIDTHS = 1.5
 
-DOFS = ("tau", "phi")
-
-#: unit modes (docs/interfaces.md)
-MODE_IDENT_OPEN, MODE_IDENT_CLOSED = 2, 3
 
 
 def dof_signals(frame, *, d_m: float, actuator_arm_m: float, force_constant_n_per_a,
@@ -120,8 +124,8 @@ class PlantIdentifier:
         self.closed_loop = closed_loop
         self.dof_params = dof_params
 
-    def fit(self, frame, *, fs_hz: float, d_m: float = 0.06, actuator_arm_m: float = 0.03,
-            force_constant_n_per_a=10.0, excitation: Mapping[str, Any] | None = None,
+    def fit(self, frame, *, fs_hz: float, d_m: float = DEFAULT_D_M, actuator_arm_m: float = DEFAULT_ACTUATOR_ARM_M,
+            force_constant_n_per_a=DEFAULT_FORCE_CONSTANT_N_PER_A, excitation: Mapping[str, Any] | None = None,
             controller_frf: Mapping[str, Any] | None = None, sources: tuple[str, ...] = ()) -> "PlantIdentifier":
         """Fit both DOF.
 
@@ -143,7 +147,7 @@ class PlantIdentifier:
         closed = self.closed_loop
         if closed is None:
             modes = np.asarray(frame["mode"]) if "mode" in frame else np.zeros(0)
-            closed = bool(modes.size and np.mean(modes == MODE_IDENT_CLOSED) > 0.5)
+            closed = bool(modes.size and np.mean(modes == Mode.ident_closed) > 0.5)
         self.closed_loop_ = closed
         self.dof_: dict[str, DofIdentifier] = {}
         self.warnings_: list[str] = []
@@ -191,7 +195,7 @@ def ident_rows(frame) -> slice:
     """The longest contiguous run of identification samples (mode 2 or 3); everything if no ``mode`` column."""
     if "mode" not in frame:
         return slice(0, len(frame))
-    m = np.isin(np.asarray(frame["mode"]), (MODE_IDENT_OPEN, MODE_IDENT_CLOSED))
+    m = np.isin(np.asarray(frame["mode"]), IDENT_MODES)
     if not m.any():
         raise SysidError(
             "the log has no identification samples (mode ident_open = 2 or ident_closed = 3); found modes "
@@ -210,12 +214,8 @@ def identify_log(log, *, name: str | None = None, **params: Any) -> PlantIdentif
     ``excitation``; only the longest run of identification samples is used. In closed loop the
     known controller from ``config["controller"]`` makes ``auto`` use the indirect estimator.
     """
-    cfg = dict(log.config or {})
-    try:
-        fs = float(cfg["fs_hz"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise SysidError(f"the log's esu.config lacks a numeric fs_hz (found {cfg.get('fs_hz')!r}); "
-                         "identification needs the sample rate") from exc
+    rig = rig_config(log, error=SysidError)
+    cfg = rig.extra
     frame = log.stabilizer
     rows = ident_rows(frame)
     part = frame.iloc[rows] if hasattr(frame, "iloc") else {k: np.asarray(v)[rows] for k, v in frame.items()}
@@ -228,8 +228,8 @@ def identify_log(log, *, name: str | None = None, **params: Any) -> PlantIdentif
 
         ctrl = {dof: controller_frf(cfg["controller"], dof) for dof in DOFS}
     pid = PlantIdentifier(**params)
-    return pid.fit(part, fs_hz=fs, d_m=float(cfg.get("d_m", 0.06)), actuator_arm_m=float(cfg.get("actuator_arm_m", 0.03)),
-                   force_constant_n_per_a=cfg.get("force_constant_n_per_a", 10.0), excitation=cfg.get("excitation"),
+    return pid.fit(part, fs_hz=rig.fs_hz, d_m=rig.d_m, actuator_arm_m=rig.actuator_arm_m,
+                   force_constant_n_per_a=rig.force_constant_n_per_a, excitation=cfg.get("excitation"),
                    controller_frf=ctrl, sources=(name or str(getattr(log, "path", "log")),))
 
 

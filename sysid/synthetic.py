@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 
+from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A
 from sysid._kernels import closed_loop_simulate, ss_simulate
 from sysid.coordinates import dof_forces_to_currents
 from sysid.model import DofModel, PlantModel, StateSpaceArrays
@@ -66,8 +67,9 @@ def simulate_closed_loop(model: DofModel, controller: StateSpaceArrays, r: np.nd
 
 
 def stabilizer_frame(plant: PlantModel, u_tau: np.ndarray, u_phi: np.ndarray, fs_hz: float,
-                     rng: np.random.Generator, *, d_m: float = 0.06, actuator_arm_m: float = 0.03,
-                     force_constant_n_per_a: float = 10.0, sensor_white_std: float = 1e-6,
+                     rng: np.random.Generator, *, d_m: float = DEFAULT_D_M,
+                     actuator_arm_m: float = DEFAULT_ACTUATOR_ARM_M,
+                     force_constant_n_per_a: float = DEFAULT_FORCE_CONSTANT_N_PER_A, sensor_white_std: float = 1e-6,
                      sensor_coloured_std: float = 0.0, mode: int = 2):
     """An open-loop ``/esu/stabilizer``-like DataFrame from DOF excitation forces.
 

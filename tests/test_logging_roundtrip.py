@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from esu.core.errors import ModeError
 from logging_io import (
     SCHEMAS,
     TOPIC_ROBOT,
@@ -186,8 +187,10 @@ def test_reader_errors(tmp_path):
 def test_mode_enum():
     assert [m.name for m in Mode] == ["off", "stabilizing", "ident_open", "ident_closed", "blocked"]
     assert Mode.parse("blocked") is Mode.blocked and Mode.parse(2) is Mode.ident_open
-    with pytest.raises(LogFrameError, match="0 off"):
+    with pytest.raises(ModeError, match="0 off"):  # the one Mode of esu.core; also a ValueError
         Mode.parse("on")
+    with pytest.raises(LogFrameError, match="0 off"):
+        Mode.parse("on", LogFrameError)
 
 
 def test_file_is_valid_mcap_with_indexes_and_crcs(tmp_path, frames):

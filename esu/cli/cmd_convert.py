@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+from esu.core.modes import Mode
+from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A
+
 if TYPE_CHECKING:  # the library is imported inside run() only
     from logging_io.importers import ColumnMapping, ConversionRecord
 
@@ -24,12 +27,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "overrides name matches)")
     parser.add_argument("--mapping", metavar="MAP.json",
                         help='JSON mapping {"x_l": {"column": "...", "unit": "mm", "scale": 1}, ...}; --map wins')
-    parser.add_argument("--mode", choices=["off", "stabilizing", "ident_open", "ident_closed", "blocked"],
+    parser.add_argument("--mode", choices=Mode.names(),
                         help="unit mode for a stabilizer record without a mode column")
-    parser.add_argument("--d-m", type=float, default=0.06, help="sensor spacing d [m] (default 0.06)")
-    parser.add_argument("--actuator-arm-m", type=float, default=0.03, help="actuator arm r_a [m] (default 0.03)")
-    parser.add_argument("--force-constant", type=float, nargs="+", default=[10.0], metavar="N_PER_A",
-                        help="force constant(s) [N/A], one for both actuators or left right (default 10)")
+    parser.add_argument("--d-m", type=float, default=DEFAULT_D_M, help=f"sensor spacing d [m] (default {DEFAULT_D_M})")
+    parser.add_argument("--actuator-arm-m", type=float, default=DEFAULT_ACTUATOR_ARM_M,
+                        help=f"actuator arm r_a [m] (default {DEFAULT_ACTUATOR_ARM_M})")
+    parser.add_argument("--force-constant", type=float, nargs="+", default=[DEFAULT_FORCE_CONSTANT_N_PER_A],
+                        metavar="N_PER_A", help="force constant(s) [N/A], one for both actuators or left right "
+                        f"(default {DEFAULT_FORCE_CONSTANT_N_PER_A:g})")
     parser.add_argument("--start-time-ns", type=int, help="acquisition time of the first sample [ns] "
                         "(default: the file's start time, else 0)")
     parser.add_argument("--fs-hz", type=float, help="stabilizer sample rate [Hz] (default: declared or measured)")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from esu.core.dofs import DOFS
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -48,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
 
     from esu.cli._common import print_json, progress
     from logging_io import read_log
-    from sysid.errors import SysidWarning
+    from esu.core.rigconfig import rig_config
+    from sysid.errors import SysidError, SysidWarning
     from sysid.plant_id import identify_log, summary
 
     params = dict(band_hz=tuple(args.band), max_pairs=args.max_pairs, n_pairs=args.pairs, estimator=args.estimator,
@@ -90,14 +93,16 @@ def _windows(log, window_s: float, params: dict) -> dict:
     """Per DOF the track table of :func:`sysid.windows.identify_windows` as records."""
     import warnings
 
-    from sysid.errors import SysidWarning
+    from esu.core.rigconfig import rig_config
+    from sysid.errors import SysidError, SysidWarning
     from sysid.plant_id import dof_signals, excitation_for, ident_rows
     from sysid.windows import identify_windows, track_table
 
-    cfg = log.config or {}
+    rig = rig_config(log, error=SysidError)
+    cfg = rig.extra
     frame = log.stabilizer.iloc[ident_rows(log.stabilizer)]
-    sig = dof_signals(frame, d_m=float(cfg.get("d_m", 0.06)), actuator_arm_m=float(cfg.get("actuator_arm_m", 0.03)),
-                      force_constant_n_per_a=cfg.get("force_constant_n_per_a", 10.0), current=params["current"])
+    sig = dof_signals(frame, d_m=rig.d_m, actuator_arm_m=rig.actuator_arm_m,
+                      force_constant_n_per_a=rig.force_constant_n_per_a, current=params["current"])
     kw = {k: v for k, v in params.items() if k in ("band_hz", "max_pairs", "n_pairs", "estimator")}
     robot = None
     try:
@@ -105,10 +110,10 @@ def _windows(log, window_s: float, params: dict) -> dict:
     except Exception:  # noqa: BLE001 - the robot channel is optional
         robot = None
     out = {}
-    for dof in ("tau", "phi"):
+    for dof in DOFS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SysidWarning)
-            res = identify_windows(sig[f"u_{dof}"], sig[dof], float(cfg["fs_hz"]), window_s=window_s,
+            res = identify_windows(sig[f"u_{dof}"], sig[dof], rig.fs_hz, window_s=window_s,
                                    excitation=excitation_for(cfg.get("excitation"), dof), robot=robot, **kw)
         out[dof] = track_table(res).to_dict("records")
     return out
@@ -118,7 +123,7 @@ def _pair_table(results) -> list[dict]:
     rows = []
     for path, log, pid in results:
         cfg = log.config or {}
-        for dof in ("tau", "phi"):
+        for dof in DOFS:
             m = pid.model_.dof(dof)
             for i, r in enumerate(m.robot_pairs):
                 rows.append({"source": Path(path).name, "scenario": cfg.get("scenario"), "dof": dof, "pair": i,
@@ -133,8 +138,8 @@ def _print_text(out: dict, results) -> None:
 
     for path, _, pid in results:
         print(f"{path}:")
-        print(modes_table({d: pid.model_.dof(d) for d in ("tau", "phi")}))
-        for dof in ("tau", "phi"):
+        print(modes_table({d: pid.model_.dof(d) for d in DOFS}))
+        for dof in DOFS:
             s = summary(pid)[dof]
             v = s["validation"]
             fit = f"NRMSE {v['nrmse_percent']:.2f} % on held-out data" if v else "no held-out validation"
@@ -153,8 +158,8 @@ def _report(directory: Path, results) -> None:
         stem = Path(path).stem if len(results) > 1 else ""
         pre = f"{stem}_" if stem else ""
         lines.append(f"## {Path(path).name}\n")
-        lines.append(modes_table({d: pid.model_.dof(d) for d in ("tau", "phi")}))
-        for dof in ("tau", "phi"):
+        lines.append(modes_table({d: pid.model_.dof(d) for d in DOFS}))
+        for dof in DOFS:
             idf = pid.dof_[dof]
             figs = {
                 "bode": bode_figure(idf, title=f"{dof}: FRF ({idf.estimator_}) and fit", unit=units[dof]),

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from esu.core.dofs import DOFS
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -32,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     plant = load_plant(args.plant)
     out: dict = {"controller": args.controller, "plant": args.plant, "dof": {}}
     figures = []
-    for dof in ("tau", "phi"):
+    for dof in DOFS:
         progress(f"loop: analysing {dof}")
         pd = plant.dof(dof)
         cases, f, G = fig4_cases(pd, config, dof)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from esu.core.dofs import DOFS
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -63,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     for s in result.steps:
         print(s)
-    for dof in ("tau", "phi"):
+    for dof in DOFS:
         t = getattr(result, dof)
         p, m = t.params, t.margins
         print(f"{dof}: kp={p.kp:.6g} ki={p.ki:.6g} g={p.g:.6g} f_c={p.f_c_hz:.2f} Hz zeta_c={p.zeta_c}  "

@@ -5,13 +5,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from esu.core.limits import FS_HZ_RANGE, START_TIME_NS_RANGE
+from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A
 from logging_io.importers.errors import MappingError
 from logging_io.modes import Mode
 
 __all__ = ["MODE_NAMES", "ImportOptions"]
 
 #: Unit mode names by value (docs/interfaces.md, ``logging_io.Mode``).
-MODE_NAMES: tuple[str, ...] = tuple(m.name for m in sorted(Mode))
+MODE_NAMES: tuple[str, ...] = Mode.names()
 
 
 @dataclass(frozen=True)
@@ -43,9 +45,9 @@ class ImportOptions:
     """
 
     mode: str | None = None
-    d_m: float = 0.06
-    actuator_arm_m: float = 0.03
-    force_constant_n_per_a: tuple[float, float] = (10.0, 10.0)
+    d_m: float = DEFAULT_D_M
+    actuator_arm_m: float = DEFAULT_ACTUATOR_ARM_M
+    force_constant_n_per_a: tuple[float, float] = (DEFAULT_FORCE_CONSTANT_N_PER_A, DEFAULT_FORCE_CONSTANT_N_PER_A)
     start_time_ns: int | None = None
     fs_hz: float | None = None
     fill_missing: bool = True
@@ -61,8 +63,14 @@ class ImportOptions:
         if len(kf) != 2 or not all(isinstance(k, (int, float)) and math.isfinite(k) and k > 0 for k in kf):
             raise MappingError(f"force_constant_n_per_a must be two finite positive values [N/A]; found {kf!r}")
         if self.start_time_ns is not None and (
-            not isinstance(self.start_time_ns, int) or isinstance(self.start_time_ns, bool) or self.start_time_ns < 0
+            not isinstance(self.start_time_ns, int) or isinstance(self.start_time_ns, bool)
+            or not START_TIME_NS_RANGE[0] <= self.start_time_ns <= START_TIME_NS_RANGE[1]
         ):
-            raise MappingError(f"start_time_ns must be an integer >= 0 [ns since 1970, UTC]; found {self.start_time_ns!r}")
-        if self.fs_hz is not None and not (math.isfinite(self.fs_hz) and self.fs_hz > 0):
-            raise MappingError(f"fs_hz must be a finite positive rate [Hz]; found {self.fs_hz!r}")
+            raise MappingError(f"start_time_ns must be an integer >= 0 and <= {START_TIME_NS_RANGE[1]} "
+                               f"[ns since 1970, UTC]; found {self.start_time_ns!r}")
+        if self.fs_hz is not None and not (
+            isinstance(self.fs_hz, (int, float)) and not isinstance(self.fs_hz, bool) and math.isfinite(self.fs_hz)
+            and FS_HZ_RANGE[0] <= self.fs_hz <= FS_HZ_RANGE[1]
+        ):
+            raise MappingError(f"fs_hz must be a finite positive rate in [{FS_HZ_RANGE[0]:g}, {FS_HZ_RANGE[1]:g}] Hz; "
+                               f"found {self.fs_hz!r}")
