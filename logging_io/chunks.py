@@ -26,6 +26,9 @@ __all__ = [
     "gather_records",
     "not_a_record",
     "iter_records",
+    "MIN_BODY",
+    "MAX_WALK_RECORDS",
+    "SLACK_RECORDS",
 ]
 
 #: Largest uncompressed chunk accepted [bytes]; ESU chunks are about 1 MiB.
@@ -229,24 +232,54 @@ def not_a_record(buf: np.ndarray, offset: int, number: int, schema: MessageSchem
                        f"(opcode {opcode}, length {length})")
 
 
-def iter_records(buf: bytes) -> Iterator[tuple[int, int, memoryview]]:
+#: Shortest body of the records a chunk may hold [bytes]: Schema (id, name, encoding, data
+#: lengths), Channel (ids, topic, encoding, metadata lengths), Message (channel, sequence, times).
+MIN_BODY = {0x03: 2 + 4 + 4 + 4, 0x04: 2 + 2 + 4 + 4 + 4, 0x05: 2 + 4 + 8 + 8}
+
+#: Most records walked one by one in a chunk that has no message index (one with an index may
+#: hold what its index declares plus :data:`SLACK_RECORDS`); a damaged or hostile chunk of
+#: tiny records is refused instead of costing a Python step per record.
+MAX_WALK_RECORDS = 1 << 20
+SLACK_RECORDS = 4096
+
+
+def iter_records(buf: bytes | np.ndarray, max_records: int | None = None) -> Iterator[tuple[int, int, memoryview]]:
     """Walk the records of an uncompressed chunk (general path, no index needed).
 
     Yields ``(offset, opcode, body)`` for every record; ``body`` excludes opcode and length.
 
+    Parameters
+    ----------
+    buf : bytes or ndarray of uint8
+        Uncompressed chunk records (not copied).
+    max_records : int, optional
+        Most records accepted (default :data:`MAX_WALK_RECORDS`).
+
     Raises
     ------
     ChunkDamage
-        A record's length runs past the end of the chunk.
+        A record's length runs past the end of the chunk; a record a chunk cannot hold (opcode 0
+        or a top-level MCAP opcode 0x01-0x7f other than Schema, Channel, Message; opcodes from
+        0x80 are private records and skipped by the caller); a Schema/Channel/Message shorter
+        than its fixed fields; more than ``max_records`` records.
     """
-    mv = memoryview(buf)
-    pos, end = 0, len(buf)
+    limit = MAX_WALK_RECORDS if max_records is None else max_records
+    mv = memoryview(buf).cast("B") if not isinstance(buf, (bytes, bytearray)) else memoryview(buf)
+    pos, end, count = 0, len(mv), 0
+    unpack = struct.Struct("<BQ").unpack_from
     while pos < end:
         if pos + 9 > end:
             raise ChunkDamage(f"record header at +{pos} cut off by the end of the chunk")
-        opcode, length = struct.unpack_from("<BQ", buf, pos)
+        opcode, length = unpack(mv, pos)
         body = pos + 9
         if body + length > end:
             raise ChunkDamage(f"record at +{pos} (opcode {opcode}) declares {length} bytes, only {end - body} left")
+        if opcode < 0x80 and length < MIN_BODY.get(opcode, 1 << 64):
+            what = "cannot be in a chunk" if opcode not in MIN_BODY else f"is shorter ({length} bytes) than its fields"
+            raise ChunkDamage(f"record at +{pos} (opcode {opcode:#04x}) {what}: the chunk's records are damaged")
+        count += 1
+        if count > limit:
+            raise ChunkDamage(f"chunk holds more than {limit} records (its message index declares fewer, or it "
+                              "has none): refused as damaged")
         yield pos, opcode, mv[body: body + length]
         pos = body + length

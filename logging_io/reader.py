@@ -31,6 +31,7 @@ from logging_io.chunks import (
     decompress,
     gather_records,
     iter_records,
+    SLACK_RECORDS,
 )
 from logging_io.collect import RawCollector, SchemaCollector
 from logging_io.errors import (
@@ -48,7 +49,6 @@ from logging_io.scatter import COMPILED_MIN_ROWS
 from logging_io.scan import FilePlan, Loss, read_chunk_data, scan_indexed, scan_linear
 from logging_io.schema import (
     MESSAGE_ENCODING,
-    MESSAGE_HEADER_SIZE,
     SCHEMA_ENCODING,
     MessageSchema,
     schema_for_name,
@@ -57,6 +57,9 @@ from logging_io.schema import (
 __all__ = ["read_log"]
 
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+#: Log times from here on [ns] (after the year 2262) do not fit the int64 ``log_time_ns``
+#: column: such messages are skipped and counted as lost.
+TIME_LIMIT_NS = 2**63
 
 
 def _fmt_time(ns: int | None, t0: int) -> str:
@@ -165,6 +168,11 @@ class _Decoder:
         self.counts = counts
         self.compiled = sum(counts.values()) >= COMPILED_MIN_ROWS  # else numba's start-up outweighs its gain
         self.malformed: dict[int, int] = {}  # channel id -> messages that do not fit their schema
+        self.too_late: dict[int, int] = {}  # channel id -> messages with log_time >= TIME_LIMIT_NS
+        self.unknown_channel: dict[int, int] = {}  # channel id without a Channel record -> messages
+        #: chunks whose message index did not match their records: (ref, messages per channel id
+        #: the index lists, messages per channel id the records hold)
+        self.index_damage: list[tuple[ChunkRef, dict[int, int], dict[int, int]]] = []
         self._record_size: dict[int, int] = {}  # channel id -> bytes of one ESU message record
 
     def _schema_collector(self, cid: int, schema: MessageSchema) -> SchemaCollector:
@@ -172,7 +180,15 @@ class _Decoder:
             self.schema_cols[cid] = SchemaCollector(schema, self.counts.get(cid, 0), self.t0)
         return self.schema_cols[cid]
 
+    def _late(self, cid: int, log_time: np.ndarray) -> None:
+        """Count the messages whose log time int64 cannot hold (the window never keeps them)."""
+        k = int(np.count_nonzero(log_time >= np.uint64(TIME_LIMIT_NS))) if log_time.shape[0] else 0
+        if k:
+            self.too_late[cid] = self.too_late.get(cid, 0) + k
+
     def _raw(self, cid: int, log_time: int, publish_time: int, sequence: int, data: bytes) -> None:
+        if log_time >= TIME_LIMIT_NS:
+            self.too_late[cid] = self.too_late.get(cid, 0) + 1
         if not (self.lo <= log_time < self.hi):
             return
         if cid not in self.raw_cols:
@@ -182,6 +198,7 @@ class _Decoder:
     def _add(self, cid: int, schema: MessageSchema, recs: np.ndarray) -> None:
         """Collect the records inside the time window ``lo <= log_time < hi``."""
         t = recs["log_time"]
+        self._late(cid, t)
         if recs.shape[0] and not (t.min() >= self.lo and t.max() < self.hi):
             recs = recs[(t >= self.lo) & (t < self.hi)]
         self._schema_collector(cid, schema).add(recs)
@@ -228,31 +245,45 @@ class _Decoder:
                     else:
                         for col, got in staged:
                             col.commit(got)
+                        for cid, _, e in work:
+                            self._late(cid, e["log_time"])
                         return
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
-                    self._walk(buf)
+                    self._walk(buf, ref)
                     return
             if all(isinstance(k, MessageSchema) for _, k, _ in work):
                 try:
                     pulled = [(cid, k, gather_records(buf, e["offset"], k, cid)) for cid, k, e in work]
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
-                    self._walk(buf)
+                    self._walk(buf, ref)
                     return
                 for cid, k, recs in pulled:
                     self._add(cid, k, recs)
                 return
-        self._walk(buf)
+        self._walk(buf, ref)
 
-    def _walk(self, buf: np.ndarray) -> None:
-        raw = buf.tobytes()
+    def _walk(self, buf: np.ndarray, ref: ChunkRef) -> None:
+        """Decode a chunk record by record.
+
+        With a message index, the walk takes at most what the index declares (plus
+        ``SLACK_RECORDS``), and the messages found are compared with the index: a mismatch
+        (an entry pointing elsewhere, messages the index does not list) is noted in
+        :attr:`index_damage`.
+        """
+        index = ref.message_index
+        limit = None if index is None else sum(e.shape[0] for e in index.values()) + SLACK_RECORDS
         offsets: dict[int, list[int]] = {}
         raws: list[tuple[int, int, int, int, bytes]] = []
-        for pos, opcode, body in iter_records(raw):
+        found: dict[int, list[int]] = {}
+        unknown: dict[int, int] = {}
+        for pos, opcode, body in iter_records(buf, limit):
             if opcode == _OP_MESSAGE:
-                if len(body) < MESSAGE_HEADER_SIZE - 9:
-                    raise ChunkDamage(f"message record at +{pos} shorter than its header")
                 cid, seq, lt, pt = struct.unpack_from("<HIQQ", body, 0)
+                found.setdefault(cid, []).append(pos)
                 kind = self.channels.kind(cid)
+                if kind is None and cid not in self.plan.channels:
+                    unknown[cid] = unknown.get(cid, 0) + 1  # no channel record: cannot be decoded
+                    continue
                 if isinstance(kind, MessageSchema):
                     if len(body) == kind.record_length_field:
                         offsets.setdefault(cid, []).append(pos)
@@ -273,6 +304,12 @@ class _Decoder:
             self._add(cid, kind, recs)
         for r in raws:
             self._raw(*r)
+        for cid, k in unknown.items():
+            self.unknown_channel[cid] = self.unknown_channel.get(cid, 0) + k
+        if index is not None and (set(index) != set(found) or any(
+                not np.array_equal(np.sort(index[c]["offset"]), np.asarray(found[c], np.uint64)) for c in index)):
+            self.index_damage.append((ref, {c: int(e.shape[0]) for c, e in index.items()},
+                                      {c: len(v) for c, v in found.items()}))
 
     def loose(self, msg: Any) -> None:
         """A message outside any chunk (mcap.records.Message)."""
@@ -344,10 +381,10 @@ def read_log(
 
         wanted = None if topics is None else {str(t) for t in ([topics] if isinstance(topics, str) else topics)}
         channels = _Channels(plan, wanted)
-        starts = [r.start_time for r in plan.chunks if r.uncompressed_size] + [m.log_time for _, m in plan.loose]
+        starts = [r.start_time for r in plan.chunks if r.uncompressed_size and r.start_time < TIME_LIMIT_NS]
+        starts += [m.log_time for _, m in plan.loose if m.log_time < TIME_LIMIT_NS]
         t0 = rig.start_time_ns if rig is not None and rig.start_time_ns is not None else (min(starts) if starts else 0)
-        lo = 0 if start is None else t0 + int(round(start * 1e9))
-        hi = 2**64 if end is None else t0 + int(round(end * 1e9))
+        lo, hi = _window_ns(t0, start, 0), _window_ns(t0, end, TIME_LIMIT_NS)
         decoder = _Decoder(plan, channels, lo, hi, _wanted_counts(plan, channels, lo, hi), t0)
 
         losses = list(plan.losses)
@@ -363,12 +400,15 @@ def read_log(
                 continue
             ref: ChunkRef = item
             if ref.message_index is not None and (ref.end_time < lo or ref.start_time >= hi):
+                for cid, e in ref.message_index.items():  # outside the window; too late for int64 is a loss
+                    if channels.kind(cid) is not None:
+                        decoder._late(cid, e["log_time"])
                 continue
             if (ref.message_index and decoder.index_covers(ref.uncompressed_size, ref.message_index)
                     and not any(channels.kind(c) for c in ref.message_index)):
                 continue  # no wanted channel in this chunk: do not even decompress it
             try:
-                buf = decompress(ref, read_chunk_data(f, ref, packed), max_chunk_bytes, scratch)
+                buf = decompress(ref, read_chunk_data(f, ref, packed, size), max_chunk_bytes, scratch)
                 decoder.chunk(buf, ref)
             except (ChunkDamage, LogSizeError) as exc:
                 if isinstance(exc, LogSizeError) and not salvage:
@@ -380,6 +420,21 @@ def read_log(
                     ref.file_offset, ref.compressed_size, ref.start_time, ref.end_time,
                 ))
 
+    for ref, declared, found in decoder.index_damage:
+        same = declared == found
+        losses.append(Loss(
+            "damaged_index" if same else "index_mismatch",
+            f"chunk at byte {ref.file_offset}: its message index does not match its records; the records "
+            f"(CRC-checked) were walked instead: messages per channel id found {found}, index lists {declared}"
+            + ("" if same else ": the index and the records disagree, some messages may be missing"),
+            ref.file_offset, 0, ref.start_time, ref.end_time))
+    for cid, count in decoder.unknown_channel.items():
+        losses.append(Loss("unknown_channel", f"{count} messages on channel id {cid}, which has no Channel record "
+                                              "(damaged or missing), could not be decoded and were skipped", 0, 0))
+    for cid, count in decoder.too_late.items():
+        losses.append(Loss("time_overflow", f"{count} messages on {plan.channels[cid].topic!r} have log times "
+                                            f">= 2^63 ns (after the year 2262), which the int64 log_time_ns "
+                                            "column cannot hold, and were skipped", 0, 0))
     for cid, count in decoder.malformed.items():
         losses.append(Loss("malformed", f"{count} messages on {plan.channels[cid].topic!r} do not match "
                                         f"their schema (wrong size or header) and were skipped", 0, 0))
@@ -397,6 +452,16 @@ def read_log(
     checks = run_checks(frames, config, extra=tuple(findings))
     return Log(path=str(path), topics=frames, config=config, truth=truth, metadata=metadata,
                checks=checks, channels=infos, start_time_ns=t0, rig=rig)
+
+
+def _window_ns(t0: int, t_s: float | None, default: int) -> int:
+    """The log time [ns] of ``t_s`` seconds after ``t0``, clamped to ``[0, TIME_LIMIT_NS]``."""
+    if t_s is None:
+        return default
+    x = float(t_s) * 1e9
+    if x != x or abs(x) == float("inf"):
+        return 0 if x < 0 else TIME_LIMIT_NS
+    return min(max(t0 + int(round(x)), 0), TIME_LIMIT_NS)
 
 
 def _frames(plan: FilePlan, decoder: _Decoder, t0: int) -> tuple[dict, dict]:
@@ -426,6 +491,10 @@ def _frames(plan: FilePlan, decoder: _Decoder, t0: int) -> tuple[dict, dict]:
     return frames, infos
 
 
+#: Severity of each kind of loss ("error" for every other kind): a warning lost no data.
+_SEVERITY = {"damaged_tail": "info", "damaged_summary": "warning", "damaged_index": "warning"}
+
+
 def _loss_findings(path: Any, losses: list[Loss], plan: FilePlan, t0: int, salvage: bool,
                    last_read: int | None) -> list[Finding]:
     findings = []
@@ -442,7 +511,7 @@ def _loss_findings(path: Any, losses: list[Loss], plan: FilePlan, t0: int, salva
                    f"and {_fmt_time(loss.end_time, t0)} lost")
         else:
             msg = f"{path}: {loss.message}"
-        severity = "info" if loss.kind == "damaged_tail" else ("warning" if loss.kind == "damaged_summary" else "error")
+        severity = _SEVERITY.get(loss.kind, "error")
         if not salvage and severity == "error":
             raise LogDamagedError(msg + " Pass salvage=True to read what is intact.")
         if severity != "info":

@@ -63,7 +63,16 @@ def _check_magic(f: BinaryIO, size: int) -> None:
         )
 
 
-def read_chunk_data(f: BinaryIO, ref: ChunkRef, out: bytearray | None = None) -> bytes | memoryview:
+def _read_at(f: BinaryIO, offset: int, n: int, size: int, what: str) -> bytes:
+    """``n`` bytes at ``offset``; ``ValueError`` (nothing allocated) when they would run past ``size``."""
+    if offset < 0 or n < 0 or offset + n > size:
+        raise ValueError(f"{what} at byte {offset} declares {n} bytes, past the end of the {size}-byte file")
+    f.seek(offset)
+    return f.read(n)
+
+
+def read_chunk_data(f: BinaryIO, ref: ChunkRef, out: bytearray | None = None,
+                    file_size: int | None = None) -> bytes | memoryview:
     """The compressed records of an indexed chunk, after checking its record header.
 
     Parameters
@@ -84,6 +93,9 @@ def read_chunk_data(f: BinaryIO, ref: ChunkRef, out: bytearray | None = None) ->
     # (u32 length + text), records (u64 length + bytes): one read of all of it
     head = 9 + 8 + 8 + 8 + 4 + 4 + len(comp) + 8
     total = head + ref.compressed_size
+    if file_size is not None and ref.file_offset + total > file_size:  # never allocate what the file cannot hold
+        raise ChunkDamage(f"chunk index declares {ref.compressed_size} compressed bytes at byte {ref.file_offset}, "
+                          f"past the end of the {file_size}-byte file")
     f.seek(ref.file_offset)
     if out is not None and len(out) >= total:
         mv = memoryview(out)[:total]
@@ -132,8 +144,7 @@ def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         if not ci.message_index_offsets:
             return None
-        f.seek(ci.chunk_start_offset + ci.chunk_length)
-        block = f.read(ci.message_index_length)
+        block = _read_at(f, ci.chunk_start_offset + ci.chunk_length, ci.message_index_length, size, "message index")
         index = parse_message_indexes(block)
         if set(index) != set(ci.message_index_offsets):
             return None
@@ -154,8 +165,7 @@ def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
         return None
     plan.message_count = total
     for mi in summary.metadata_indexes:
-        f.seek(mi.offset)
-        rec = _read_metadata_record(f.read(mi.length))
+        rec = _read_metadata_record(_read_at(f, mi.offset, mi.length, size, "metadata record"))
         if rec is not None:
             plan.metadata[rec.name] = dict(rec.metadata)
     f.seek(8)

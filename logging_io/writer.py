@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -21,12 +22,48 @@ from logging_io.schema import (
     MessageSchema,
 )
 
-__all__ = ["LogWriter", "DEFAULT_ZSTD_LEVEL"]
+__all__ = ["LogWriter", "DEFAULT_ZSTD_LEVEL", "MIN_CHUNK_SIZE"]
 
 _LIBRARY = f"esu-toolkit logging_io (log schema {SCHEMA_VERSION})"
 
 #: zstd level of the chunks LogWriter writes (see ``LogWriter``'s ``zstd_level``).
 DEFAULT_ZSTD_LEVEL = -2
+
+
+#: Smallest ``chunk_size`` accepted [bytes]: every chunk costs the reader ~0.2-0.4 ms of fixed
+#: work, so 1 KiB chunks made a 10 s log read 60x slower than 1 MiB ones (1.32 s vs 0.021 s),
+#: 64 KiB ones 2.7x (0.056 s).
+MIN_CHUNK_SIZE = 64 * 1024
+
+
+def _open_exclusive(path: Path) -> Any:
+    """Open ``path`` for writing with an exclusive lock, then truncate it.
+
+    The lock (``flock``, held until the file is closed) is taken *before* truncating, so a
+    second writer on the same path (another ``LogWriter`` in this or another process, a
+    recorder) is refused without touching the first one's data.
+    """
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o666)
+    except OSError as exc:
+        raise LogFileError(
+            f"cannot create log file {path}: {exc.strerror}. Check the directory exists and is writable."
+        ) from None
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        fcntl = None
+    if fcntl is not None:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise LogFileError(
+                f"log file {path} is being written by another LogWriter or recorder (it holds the file's lock); "
+                "expected a path nobody writes to. Close the other writer first or write to another file."
+            ) from None
+    os.ftruncate(fd, 0)
+    return os.fdopen(fd, "wb")
 
 
 class LogWriter:
@@ -42,13 +79,15 @@ class LogWriter:
     Parameters
     ----------
     path : str or Path
-        Output file (overwritten).
+        Output file (overwritten). It is locked (``flock``) while written: a second writer on
+        the same path is refused with :class:`LogFileError`.
     config : dict
         Run configuration (``esu.config`` record), see :func:`logging_io.metadata.normalise_config`.
     truth : dict, optional
         Simulator truth (``esu.truth`` record): ``params``, ``plant``, ``plant_model``.
     chunk_size : int
-        Target uncompressed chunk size [bytes], default 1 MiB.
+        Target uncompressed chunk size [bytes], default 1 MiB, at least :data:`MIN_CHUNK_SIZE`
+        (64 KiB).
     flush_interval_s : float
         Log time [s] of data held before it is written and flushed, default 1 s. Writes that
         each carry more than this (bulk writes of a whole run, channel after channel) are
@@ -113,8 +152,11 @@ class LogWriter:
         if self._writer is not None:
             return self
         cfg = normalise_config(self.config)
-        if not isinstance(self.chunk_size, int) or self.chunk_size < 1024:
-            raise LogArgumentError(f"chunk_size: expected an integer >= 1024 bytes; found {self.chunk_size!r}")
+        if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, int) or self.chunk_size < MIN_CHUNK_SIZE:
+            raise LogArgumentError(
+                f"chunk_size: expected an integer >= {MIN_CHUNK_SIZE} bytes (64 KiB; smaller chunks make the log "
+                f"slow to read); found {self.chunk_size!r}"
+            )
         if not (self.flush_interval_s > 0):
             raise LogArgumentError(f"flush_interval_s: expected a number > 0 [s]; found {self.flush_interval_s!r}")
         if isinstance(self.zstd_level, bool) or not isinstance(self.zstd_level, int) or not -100 <= self.zstd_level <= 22:
@@ -123,12 +165,7 @@ class LogWriter:
             raise LogFrameError(f"truth: expected a dict or None; found {type(self.truth).__name__}")
         config_record = encode_record(cfg)
         truth_record = None if self.truth is None else encode_record(self.truth)
-        try:
-            self._file = open(Path(self.path), "wb")
-        except OSError as exc:
-            raise LogFileError(
-                f"cannot create log file {self.path}: {exc.strerror}. Check the directory exists and is writable."
-            ) from None
+        self._file = _open_exclusive(Path(self.path))
         self._writer = McapFileWriter(self._file, profile=PROFILE, library=_LIBRARY, zstd_level=self.zstd_level)
         self._writer.add_metadata(CONFIG_RECORD, config_record)
         if truth_record is not None:

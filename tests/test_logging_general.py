@@ -71,7 +71,7 @@ def test_linear_and_indexed_paths_agree(tmp_path):
     """A toolkit file read through its indexes and, without its summary, by the linear walk."""
     frames = synthetic_frames(0.6, np.random.default_rng(8))
     p = tmp_path / "a.mcap"
-    with LogWriter(p, {"fs_hz": 5000.0, "source": "rig"}, chunk_size=16 * 1024, flush_interval_s=0.1) as w:
+    with LogWriter(p, {"fs_hz": 5000.0, "source": "rig"}, chunk_size=64 * 1024, flush_interval_s=0.1) as w:
         for k in range(6):
             lo, hi = k * 100_000_000, (k + 1) * 100_000_000
             for topic, fr in frames.items():

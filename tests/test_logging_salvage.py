@@ -27,13 +27,13 @@ CONFIG = {"fs_hz": 5000.0, "source": "rig", "start_time_ns": 0}
 
 @pytest.fixture(scope="module")
 def original(tmp_path_factory):
-    """A 1 s log in 32 KiB chunks; its bytes, its frames and the chunk layout from its summary."""
+    """A 1.5 s log in 64 KiB chunks; its bytes, its frames and the chunk layout from its summary."""
     from mcap.reader import make_reader
 
     path = tmp_path_factory.mktemp("salvage") / "run.mcap"
-    frames = synthetic_frames(1.0, np.random.default_rng(7), truth=True)
-    with LogWriter(path, CONFIG, chunk_size=32 * 1024) as w:
-        for k in range(0, 5000, 500):  # 0.1 s blocks
+    frames = synthetic_frames(1.5, np.random.default_rng(7), truth=True)
+    with LogWriter(path, CONFIG, chunk_size=64 * 1024) as w:
+        for k in range(0, 7500, 500):  # 0.1 s blocks
             lo, hi = k * 200_000, (k + 500) * 200_000
             for topic, write in (("/esu/stabilizer", w.write_stabilizer), ("/esu/truth", w.write_truth),
                                  ("/robot/state", w.write_robot_state)):

@@ -168,12 +168,12 @@ def _assert_same(a, b):
 
 @pytest.fixture(scope="module")
 def three_channel_log(tmp_path_factory):
-    """2 s, all three channels interleaved in 0.25 s blocks, 32 KiB chunks; path and chunk layout."""
+    """2 s, all three channels interleaved in 0.25 s blocks, 64 KiB chunks; path and chunk layout."""
     from mcap.reader import make_reader
 
     path = tmp_path_factory.mktemp("scatter") / "run.mcap"
     frames = synthetic_frames(2.0, np.random.default_rng(8), start_time_ns=T0)
-    with LogWriter(path, {"fs_hz": 5000.0, "source": "simulator", "start_time_ns": T0}, chunk_size=32 * 1024) as w:
+    with LogWriter(path, {"fs_hz": 5000.0, "source": "simulator", "start_time_ns": T0}, chunk_size=64 * 1024) as w:
         for k in range(8):
             lo, hi = T0 + k * 250_000_000, T0 + (k + 1) * 250_000_000
             for topic, write in ((TOPIC_STABILIZER, w.write_stabilizer), ("/esu/truth", w.write_truth),
