@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import tomllib
+
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from logging_io import SCHEMAS, TOPIC_STABILIZER, read_log
 from logging_io.frames import frame_to_records
@@ -35,6 +36,7 @@ def _lz4_file(path: Path, frame: dict) -> None:
 
 def test_lz4_is_a_runtime_dependency():
     """A plain `pip install esu-toolkit` brings lz4 (not only the test extra)."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     assert any(d.split(">")[0].split("=")[0].strip() == "lz4" for d in project["dependencies"])
 

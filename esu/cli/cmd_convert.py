@@ -16,15 +16,16 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``esu convert``."""
-    parser.add_argument("source", metavar="IN", help="source file (.csv/.txt, RTDE .csv, dSPACE .mat, .mf4)")
+    parser.add_argument("source", metavar="IN", help="source file (.csv/.txt, RTDE .csv, dSPACE .mat, .mf4, a foreign .mcap / ROS 2 bag)")
     parser.add_argument("output", metavar="OUT.mcap", nargs="?", help="ESU log to write (overwritten)")
     parser.add_argument("--list", action="store_true",
-                        help="list IN's signals (unit, time base, the schema field each fills) and exit")
-    parser.add_argument("--format", choices=["csv", "rtde_csv", "dspace_mat", "mdf4"],
+                        help="list IN's signals (unit, time base, the schema field each fills; for MCAP: topics, "
+                             "types and fields) and exit")
+    parser.add_argument("--format", choices=["csv", "rtde_csv", "dspace_mat", "mdf4", "mcap"],
                         help="source format (default: detected from the file)")
     parser.add_argument("--map", dest="maps", action="append", default=[], metavar="FIELD=COLUMN[:UNIT]",
-                        help="map a source column to a schema field, e.g. x_l=sensor_left:mm (repeatable; "
-                             "overrides name matches)")
+                        help="map a source column to a schema field, e.g. x_l=sensor_left:mm, for MCAP "
+                             "TOPIC.FIELD_PATH: x_l=/sensors/left.data[0]:mm (repeatable; overrides name matches)")
     parser.add_argument("--mapping", metavar="MAP.json",
                         help='JSON mapping {"x_l": {"column": "...", "unit": "mm", "scale": 1}, ...}; --map wins')
     parser.add_argument("--mode", choices=Mode.names(),
@@ -42,6 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="refuse instead of filling absent optional fields (counter, setpoints, ...)")
     parser.add_argument("--decimal", default=".", help="decimal mark of CSV values (default '.')")
     parser.add_argument("--variable", help="dSPACE MAT: name of the measurement struct if there are several")
+    parser.add_argument("--timestamp", choices=["log_time", "publish_time", "header"], default="log_time",
+                        help="MCAP: time of each message: its log_time (default), publish_time or header.stamp")
+    parser.add_argument("--align", choices=["exact", "nearest", "linear"], default="exact",
+                        help="MCAP: a channel mapped from several topics is put on the time stamps of the topic of "
+                             "x_l / q_0: exact (identical stamps required, default), nearest sample, or linear "
+                             "interpolation (counter/mode: nearest)")
     parser.add_argument("--robot", metavar="ROBOT_FILE",
                         help="robot record from another file (e.g. an RTDE CSV) joined to IN's stabilizer record")
     parser.add_argument("--robot-format", choices=["csv", "rtde_csv", "dspace_mat", "mdf4"],
@@ -89,9 +96,14 @@ def run(args: argparse.Namespace) -> int:
         reader_options["decimal"] = args.decimal
     if args.variable:
         reader_options["variable"] = args.variable
-    isolate = not args.no_isolate and (args.format or detect_format(args.source)) in BINARY_FORMATS
+    source_format = args.format or detect_format(args.source)
+    if source_format == "mcap":
+        reader_options["timestamp"] = args.timestamp
+    isolate = not args.no_isolate and source_format in BINARY_FORMATS
     if args.list:
         return _list(args, mapping if mapping.fields else None, reader_options, isolate)
+    if source_format == "mcap":
+        reader_options["align"] = args.align
     if args.output is None and not args.dry_run:
         raise MappingError("expected an output file OUT.mcap (or --dry-run / --list); found none")
     progress(f"reading {args.source}")
@@ -149,12 +161,33 @@ def _list(args: argparse.Namespace, mapping: "ColumnMapping | None", reader_opti
     if args.json:
         print_json(listing)
         return 0
+    if listing["format"] == "mcap":
+        return _list_topics(listing)
     print(f"{listing['source_file']} ({listing['format']}): {len(listing['signals'])} signals")
     for sig in listing["signals"]:
         samples = "" if sig["samples"] is None else f" {sig['samples']} samples"
         base = f" on {sig['time_base']}" if sig["time_base"] and sig["time_base"] != sig["name"] else ""
         target = f"  -> {sig['field']}" if sig["field"] else ""
         print(f"  {sig['name']} [{sig['unit'] or '-'}]{base}{samples}{target}")
+    if listing["mapping_problem"]:
+        print(f"  mapping: {listing['mapping_problem']}")
+    return 0
+
+
+def _list_topics(listing: dict) -> int:
+    """``--list`` of a foreign MCAP file: topics, types, message counts and field paths."""
+    topics = listing["info"]["topics"]
+    fields = {s["name"]: s["field"] for s in listing["signals"] if s["field"]}
+    print(f"{listing['source_file']} (mcap): {len(topics)} topics; map fields as TOPIC.FIELD_PATH[:UNIT]")
+    for t in topics:
+        kind = t["type"] or "schemaless"
+        count = "" if t["messages"] is None else f", {t['messages']} messages"
+        print(f"  {t['topic']} [{kind}, {t['message_encoding']}{count}]")
+        if t["problem"]:
+            print(f"    cannot decode: {t['problem']}")
+        for f in t["fields"]:
+            target = fields.get(f"{t['topic']}.{f['path']}")
+            print(f"    {f['path']}: {f['type']}" + (f"  -> {target}" if target else ""))
     if listing["mapping_problem"]:
         print(f"  mapping: {listing['mapping_problem']}")
     return 0

@@ -54,7 +54,8 @@ def effective_mapping(table: SourceTable, user: ColumnMapping | None = None) -> 
         is not in the file.
     """
     by_name: dict[str, list[str]] = {}
-    for name in table.signals:
+    # formats whose signal names are other devices' paths (foreign MCAP topics) map only explicitly
+    for name in table.signals if table.info.get("name_matching", True) else ():
         for key in {name.strip().lower(), _last_component(name).lower()}:
             by_name.setdefault(key, []).append(name)
     auto: dict[str, FieldSource] = {}

@@ -12,6 +12,8 @@ from logging_io.importers.dspace_mat import read_dspace_mat
 from logging_io.importers.errors import SourceFileError, UnknownFormatError
 from logging_io.importers.isolation import run_isolated
 from logging_io.importers.mapping import ColumnMapping
+from logging_io.importers.mcap_foreign import MAGIC as _MCAP_MAGIC
+from logging_io.importers.mcap_foreign import import_mcap, read_mcap
 from logging_io.importers.mdf4 import read_mdf4
 from logging_io.importers.options import ImportOptions
 from logging_io.importers.record import ImportedLog
@@ -26,6 +28,7 @@ FORMATS: Mapping[str, Callable[[Path], SourceTable]] = {
     "rtde_csv": read_rtde_csv,
     "dspace_mat": read_dspace_mat,
     "mdf4": read_mdf4,
+    "mcap": read_mcap,
 }
 
 #: Formats read by compiled libraries that were seen to crash on damaged files (isolate them).
@@ -55,20 +58,23 @@ def detect_format(path: str | Path) -> str:
         head = fh.read(128)
     if head.startswith(_MDF_MAGIC):
         return "mdf4"
+    if head.startswith(_MCAP_MAGIC):
+        return "mcap"
     if head.startswith(b"MATLAB") or p.suffix.lower() == ".mat":
         return "dspace_mat"
     if table_suffix(p) in _TEXT_SUFFIXES:
         return "rtde_csv" if looks_like_rtde(p) else "csv"
     raise UnknownFormatError(
         f"cannot tell the format of {p.name!r} (suffix {p.suffix!r}, header {head[:16]!r}); expected a "
-        f"CSV/text table, an RTDE CSV, a dSPACE MAT or an MDF4 file. Name it with --format {{{','.join(FORMATS)}}}"
+        f"CSV/text table, an RTDE CSV, a dSPACE MAT, an MDF4 or an MCAP file. Name it with --format {{{','.join(FORMATS)}}}"
     )
 
 
 def read_source(path: str | Path, format: str | None = None, **reader_options: Any) -> SourceTable:
     """Read ``path`` with the reader of ``format`` (detected when ``None``).
 
-    ``reader_options`` go to the reader (``decimal`` for CSV, ``variable`` for dSPACE MAT).
+    ``reader_options`` go to the reader (``decimal`` for CSV, ``variable`` for dSPACE MAT,
+    ``timestamp`` and ``columns`` for MCAP).
     """
     key = format or detect_format(path)
     if key not in FORMATS:
@@ -92,7 +98,9 @@ def import_file(
     path
         Source file.
     format
-        ``"csv"``, ``"rtde_csv"``, ``"dspace_mat"``, ``"mdf4"``; detected when ``None``.
+        ``"csv"``, ``"rtde_csv"``, ``"dspace_mat"``, ``"mdf4"``, ``"mcap"`` (a foreign MCAP file / ROS 2
+        bag: columns are ``TOPIC.FIELD_PATH``, reader options ``timestamp``, ``align``, ``align_to``,
+        see :func:`~logging_io.importers.mcap_foreign.import_mcap`); detected when ``None``.
     mapping
         Schema field -> source column (see :class:`ColumnMapping`); overrides name matches.
     options
@@ -105,4 +113,6 @@ def import_file(
         return run_isolated(import_file, path, format=format, mapping=mapping, options=options, **reader_options)
     if mapping is not None and not isinstance(mapping, ColumnMapping):
         mapping = ColumnMapping.from_dict(mapping)
+    if (format or detect_format(path)) == "mcap":
+        return import_mcap(path, mapping, options, **reader_options)
     return assemble(read_source(path, format, **reader_options), mapping, options)
