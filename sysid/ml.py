@@ -5,7 +5,8 @@ The model of one DOF (see :mod:`sysid.model`)
     P(s) = K w_p^2/(s^2 + 2 z_p w_p s + w_p^2) prod_k (w_k^2/v_k^2)(s^2 + 2 z_zk v_k s + v_k^2)
                                                        /(s^2 + 2 z_pk w_k s + w_k^2)  exp(-s T_d)
 
-sampled with a zero-order-hold input (an extra half-sample lag ``exp(-s T/2)``), is fitted by minimising the (frequency-domain) negative log-likelihood for circular complex
+sampled with a zero-order-hold input (the exact pulse-transfer function with the fractional
+delay, :mod:`sysid.zoh`; no half-sample approximation), is fitted by minimising the (frequency-domain) negative log-likelihood for circular complex
 Gaussian FRF errors with the measured variances ``sigma_k^2``:
 
     V(theta) = sum_k |P(j w_k; theta) - H_k|^2 / sigma_k^2
@@ -43,6 +44,7 @@ import scipy.optimize
 from sysid.errors import SysidError
 from sysid.frf import Frf
 from sysid.model import DofModel, PlatformMode, RobotPair
+from sysid.zoh import section_roots, zoh_response
 
 __all__ = ["MlFit", "ml_fit", "model_response", "model_response_jac", "pack", "label_pairs"]
 
@@ -169,39 +171,44 @@ def model_response(theta: np.ndarray, f_hz: np.ndarray, dt: float) -> np.ndarray
 
 def model_response_jac(theta: np.ndarray, f_hz: np.ndarray, dt: float, *, jac: bool = True
                        ) -> tuple[np.ndarray, np.ndarray | None]:
-    """``P(j w; theta)`` and its Jacobian ``dP/dtheta`` (shape ``(n_f, p)``), analytic.
+    """Exact ZOH sampled response ``P(e^{j w T}; theta)`` and its Jacobian ``dP/dtheta`` (shape ``(n_f, p)``).
 
-    With ``D = s^2 + 2 z w s + w^2`` a pole section ``w^2/D`` has
-    ``d ln/d ln w = 2 - (2 z w s + 2 w^2)/D`` and ``d ln/d ln z = -2 z w s / D``; a zero section
-    ``N / v^2`` the same with opposite sign; ``d ln/d ln K = 1``; ``dP/dT_d = -s T P``.
+    The continuous model's poles and zeros (two per section) and leading gain
+    ``g = K prod w_i^2 / prod v_k^2`` go through :func:`sysid.zoh.zoh_response` (pole-residue form
+    of the zero-order-hold pulse response with the fractional delay ``theta[-1]`` samples); the
+    Jacobian is analytic: ``d root / d ln f = root``, ``d root / d ln z = z d root / d z``,
+    ``d ln g / d ln K = 1``, ``d ln g / d ln f = +2`` (pole) or ``-2`` (zero).
     """
-    s = 1j * TWO_PI * f_hz
     theta = np.concatenate([np.clip(theta[:-1], -40.0, 40.0), theta[-1:]])  # trial steps may wander far
     n_pairs = (theta.size - 4) // 4
-    dlog = np.empty((f_hz.size, theta.size), dtype=complex) if jac else None
+    q = theta.size - 1
+    pole_cols = [1] + [3 + 4 * k for k in range(n_pairs)]
+    zero_cols = [5 + 4 * k for k in range(n_pairs)]
+    dlg = np.zeros(q)
+    dlg[0] = 1.0
 
-    def pole(lf: float, lz: float, sign: float, col: int) -> np.ndarray:
-        w, z = TWO_PI * math.exp(lf), math.exp(lz)
-        a = 2.0 * z * w * s
-        D = s**2 + a + w**2
-        if dlog is not None:
-            dlog[:, col] = sign * (2.0 - (a + 2.0 * w**2) / D)
-            dlog[:, col + 1] = -sign * a / D
-        return D / w**2
+    def roots(cols: list[int], sign: float) -> tuple[np.ndarray, np.ndarray]:
+        rs, ds = [], []
+        for c in cols:
+            z = math.exp(theta[c + 1])
+            r, d_lnf, d_z = section_roots(math.exp(theta[c]), z)
+            dd = np.zeros((2, q), complex)
+            dd[:, c], dd[:, c + 1] = d_lnf, z * d_z
+            dlg[c] = 2.0 * sign
+            rs.append(r)
+            ds.append(dd)
+        if not rs:
+            return np.zeros(0, complex), np.zeros((0, q), complex)
+        return np.concatenate(rs), np.vstack(ds)
 
-    den = pole(theta[1], theta[2], 1.0, 1)
-    num = np.ones_like(s)
-    for k in range(n_pairs):
-        c = 3 + 4 * k
-        den = den * pole(theta[c], theta[c + 1], 1.0, c)
-        num = num * pole(theta[c + 2], theta[c + 3], -1.0, c + 2)
-    # sampled data with a zero-order-hold input: ZOH(P)(e^{jwT}) ~ P(jw) e^{-jwT/2} (half-sample lag)
-    H = math.exp(theta[0]) * num / den * np.exp(-s * (theta[-1] + 0.5) * dt)
-    if dlog is None:
+    p, dp = roots(pole_cols, 1.0)
+    z, dz = roots(zero_cols, -1.0)
+    g = math.exp(theta[0] + 2.0 * sum(theta[c] for c in pole_cols) - 2.0 * sum(theta[c] for c in zero_cols)) \
+        * TWO_PI ** (2 * (len(pole_cols) - len(zero_cols)))
+    H, dH, dx = zoh_response(p, z, g, f_hz, dt, float(theta[-1]), dpoles=dp, dzeros=dz, dlngain=dlg, jac=jac)
+    if not jac:
         return H, None
-    dlog[:, 0] = 1.0
-    dlog[:, -1] = -s * dt
-    return H, dlog * H[:, None]
+    return H, np.column_stack([dH, dx])
 
 
 def label_pairs(poles: list[tuple[float, float]], zeros: list[tuple[float, float]]) -> int:
