@@ -75,7 +75,14 @@ def test_log_metadata_carries_config_and_truth(logs):
 
 
 def test_regenerating_a_shipped_dataset_is_bit_exact(tmp_path, logs):
-    """Every sample and every metadata value equal (file bytes also depend on the writer's version)."""
+    """Every sample and every metadata value equal (file bytes also depend on the writer's version).
+
+    Integer columns (times, counters, modes) must be identical. Float columns are compared to
+    1e-13 of max(1, the column's largest magnitude) (SI units): numpy's SIMD sin/cos give last-bit differences
+    between CPUs (the shipped logs were written on an AVX-512 machine; on an AVX2 one the
+    robot's joint angles and TCP pose differ by at most 2.1e-15 rad / m, a few ulp), which is
+    not a change of the simulation; a real change moves them by orders of magnitude more.
+    """
     from logging_io import read_log
 
     e = datasets.info("horizontal_1mps_reference")
@@ -84,8 +91,38 @@ def test_regenerating_a_shipped_dataset_is_bit_exact(tmp_path, logs):
     shipped = logs(e.name)
     assert set(again.topics) == set(shipped.topics)
     for topic, frame in again.topics.items():
-        assert frame.equals(shipped.topics[topic]), topic
-    assert again.config == shipped.config and again.truth == shipped.truth
+        ref = shipped.topics[topic]
+        assert list(frame.columns) == list(ref.columns) and frame.dtypes.equals(ref.dtypes), topic
+        for col in frame.columns:
+            a, b = frame[col].to_numpy(), ref[col].to_numpy()
+            if a.dtype.kind == "f":
+                scale = max(1.0, float(np.max(np.abs(b), initial=0.0)))
+                np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-13 * scale, err_msg=f"{topic} {col}")
+            else:
+                assert np.array_equal(a, b), (topic, col)
+    assert again.config == shipped.config
+    assert again.truth.keys() == shipped.truth.keys()
+    _assert_close_tree(again.truth, shipped.truth)
+
+
+def _assert_close_tree(a, b, path="truth"):
+    """Nested dicts/lists equal, floats to 1e-10 relative.
+
+    The truth holds results of least-squares fits (``plant_fit``), which amplify the samples'
+    last-bit CPU differences (see the test above): 1.9e-13 relative seen on an AVX2 machine.
+    """
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), path
+        for k in a:
+            _assert_close_tree(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            _assert_close_tree(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and isinstance(b, float):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=0.0, err_msg=path)
+    else:
+        assert a == b, path
 
 
 def test_same_seed_same_run_other_seed_other_run():
