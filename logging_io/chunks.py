@@ -62,6 +62,16 @@ class ChunkRef:
     file_offset: int
     data: bytes | None = None
     message_index: dict[int, np.ndarray] | None = field(default=None)
+    #: True: not a Chunk record but Message records outside chunks, ``compressed_size`` bytes at
+    #: ``file_offset`` (read and decoded like an uncompressed chunk without CRC)
+    loose: bool = False
+
+    def describe(self, t0: int) -> str:
+        """Where it is and which log times it holds, for messages about it."""
+        span = f"log time {(self.start_time - t0) * 1e-9:.3f} s to {(self.end_time - t0) * 1e-9:.3f} s"
+        if self.loose:
+            return f"messages outside chunks at bytes {self.file_offset}-{self.file_offset + self.compressed_size} ({span})"
+        return f"chunk at byte {self.file_offset} ({self.compressed_size} bytes, {span})"
 
 
 def decompress(ref: ChunkRef, data: bytes, max_bytes: int, out: bytearray | None = None) -> np.ndarray:

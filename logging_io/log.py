@@ -52,6 +52,9 @@ class Log:
         The time origin of ``t`` (config ``start_time_ns``, else the first message).
     rig : esu.core.RigConfig or None
         The run configuration, typed and validated once (``None`` when the file has no ``esu.config``).
+    damaged_metadata : tuple of str
+        Names of ``esu.*`` metadata records whose bytes were damaged (not JSON; salvage: left
+        out of ``config``/``truth``/``rig``, reported in ``checks``); their raw text stays in ``metadata``.
     """
 
     path: str
@@ -63,6 +66,7 @@ class Log:
     channels: Mapping[str, ChannelInfo] = field(default_factory=dict)
     start_time_ns: int = 0
     rig: RigConfig | None = None
+    damaged_metadata: tuple[str, ...] = ()
 
     def topic(self, name: str) -> pd.DataFrame:
         """The DataFrame of topic ``name``; :class:`LogChannelError` naming the available ones if absent."""

@@ -46,7 +46,7 @@ from logging_io.errors import (
 from logging_io.log import ChannelInfo, Log
 from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD, check_schema_version, decode_record, parse_config
 from logging_io.scatter import COMPILED_MIN_ROWS
-from logging_io.scan import FilePlan, Loss, read_chunk_data, scan_indexed, scan_linear
+from logging_io.scan import FilePlan, Loss, data_section_crc, read_chunk_data, scan_indexed, scan_linear
 from logging_io.schema import (
     MESSAGE_ENCODING,
     SCHEMA_ENCODING,
@@ -311,20 +311,6 @@ class _Decoder:
             self.index_damage.append((ref, {c: int(e.shape[0]) for c, e in index.items()},
                                       {c: len(v) for c, v in found.items()}))
 
-    def loose(self, msg: Any) -> None:
-        """A message outside any chunk (mcap.records.Message)."""
-        kind = self.channels.kind(msg.channel_id)
-        if isinstance(kind, MessageSchema):
-            rec = struct.pack("<BQHIQQ", _OP_MESSAGE, 22 + len(msg.data), msg.channel_id, msg.sequence,
-                              msg.log_time, msg.publish_time) + bytes(msg.data)
-            buf = np.frombuffer(rec, dtype=np.uint8)
-            try:
-                self._add(msg.channel_id, kind, gather_records(buf, np.zeros(1, np.uint64), kind, msg.channel_id))
-            except ChunkDamage:  # not a valid message of its schema: counted as lost, never decoded
-                self.malformed[msg.channel_id] = self.malformed.get(msg.channel_id, 0) + 1
-        elif kind == "raw":
-            self._raw(msg.channel_id, msg.log_time, msg.publish_time, msg.sequence, msg.data)
-
 
 def read_log(
     path: str | Path,
@@ -372,33 +358,27 @@ def read_log(
     f, size = _open(path)
     with f:
         plan = _plan(f, size, max_chunk_bytes, use_index)
+        # the data-section CRC covers what no other checksum does (metadata, schemas, channels,
+        # messages outside chunks): computed in a thread while the chunks are decoded
+        crc_job = _CrcJob(str(path), plan.data_end) if plan.data_end is not None and plan.data_crc else None
+        losses = list(plan.losses)
         metadata = plan.metadata
-        config = decode_record(CONFIG_RECORD, metadata[CONFIG_RECORD]) if CONFIG_RECORD in metadata else {}
+        config, truth, damaged_metadata = _read_metadata(metadata, losses)
         rig = None
-        if CONFIG_RECORD in metadata:
+        if CONFIG_RECORD in metadata and CONFIG_RECORD not in damaged_metadata:
             rig = parse_config(config, f"{path}: run config", LogSchemaError, fill_version=False)
-        truth = decode_record(TRUTH_RECORD, metadata[TRUTH_RECORD]) if TRUTH_RECORD in metadata else None
 
         wanted = None if topics is None else {str(t) for t in ([topics] if isinstance(topics, str) else topics)}
         channels = _Channels(plan, wanted)
         starts = [r.start_time for r in plan.chunks if r.uncompressed_size and r.start_time < TIME_LIMIT_NS]
-        starts += [m.log_time for _, m in plan.loose if m.log_time < TIME_LIMIT_NS]
         t0 = rig.start_time_ns if rig is not None and rig.start_time_ns is not None else (min(starts) if starts else 0)
         lo, hi = _window_ns(t0, start, 0), _window_ns(t0, end, TIME_LIMIT_NS)
         decoder = _Decoder(plan, channels, lo, hi, _wanted_counts(plan, channels, lo, hi), t0)
-
-        losses = list(plan.losses)
-        items: list[tuple[int, int, Any]] = [(r.file_offset, 0, r) for r in plan.chunks]
-        items += [(off, 1, m) for off, m in plan.loose]
         # one decompression buffer, reused chunk after chunk (each chunk is copied out before the next)
         # (at most 16 MiB up front: a larger chunk gets its own buffer once its zstd frame confirms its size)
         scratch = bytearray(min(max((r.uncompressed_size for r in plan.chunks), default=0), 16 << 20))
         packed = bytearray(min(max((r.compressed_size + 128 for r in plan.chunks), default=0), 16 << 20))
-        for _, is_msg, item in sorted(items, key=lambda x: x[0]):
-            if is_msg:
-                decoder.loose(item)
-                continue
-            ref: ChunkRef = item
+        for ref in _unique_chunks(plan.chunks, losses, t0):
             if ref.message_index is not None and (ref.end_time < lo or ref.start_time >= hi):
                 for cid, e in ref.message_index.items():  # outside the window; too late for int64 is a loss
                     if channels.kind(cid) is not None:
@@ -414,9 +394,7 @@ def read_log(
                 if isinstance(exc, LogSizeError) and not salvage:
                     raise
                 losses.append(Loss(
-                    "damaged_chunk",
-                    f"chunk at byte {ref.file_offset} ({ref.compressed_size} bytes, log time "
-                    f"{_fmt_time(ref.start_time, t0)} to {_fmt_time(ref.end_time, t0)}) skipped: {exc}",
+                    "damaged_chunk", f"{ref.describe(t0)} skipped: {exc}",
                     ref.file_offset, ref.compressed_size, ref.start_time, ref.end_time,
                 ))
 
@@ -438,6 +416,8 @@ def read_log(
     for cid, count in decoder.malformed.items():
         losses.append(Loss("malformed", f"{count} messages on {plan.channels[cid].topic!r} do not match "
                                         f"their schema (wrong size or header) and were skipped", 0, 0))
+    if crc_job is not None:
+        _check_data_crc(plan, crc_job.result(), losses)
     frames, infos = _frames(plan, decoder, t0)
     if wanted is not None:
         missing = sorted(wanted - set(frames))
@@ -448,10 +428,107 @@ def read_log(
                 "Ask for one of these topics."
             )
     ends = [int(df["log_time_ns"].max()) for df in frames.values() if len(df)]
-    findings = _loss_findings(path, losses, plan, t0, salvage, max(ends) if ends else None)
+    fs_hz = rig.fs_hz if rig is not None else None
+    findings = _loss_findings(path, losses, plan, t0, salvage, max(ends) if ends else None, fs_hz)
     checks = run_checks(frames, config, extra=tuple(findings))
     return Log(path=str(path), topics=frames, config=config, truth=truth, metadata=metadata,
-               checks=checks, channels=infos, start_time_ns=t0, rig=rig)
+               checks=checks, channels=infos, start_time_ns=t0, rig=rig, damaged_metadata=tuple(damaged_metadata))
+
+
+class _CrcJob:
+    """CRC32 of the file's bytes ``[0, end)`` computed in a background thread."""
+
+    def __init__(self, path: str, end: int) -> None:
+        import threading
+
+        self._value: int | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, args=(path, end), daemon=True)
+        self._thread.start()
+
+    def _run(self, path: str, end: int) -> None:
+        try:
+            self._value = data_section_crc(path, end)
+        except BaseException as exc:  # noqa: BLE001 - reported by result()
+            self._error = exc
+
+    def result(self) -> int | None:
+        """The CRC, or ``None`` when the file could not be read again."""
+        self._thread.join()
+        return self._value
+
+
+def _check_data_crc(plan: FilePlan, got: int | None, losses: list[Loss]) -> None:
+    """Report a data-section CRC mismatch, naming the records only that CRC covers."""
+    if got is None or got == plan.data_crc:
+        return
+    if plan.indexed:
+        covers = (f"the header, {len(plan.schemas)} schema and {len(plan.channels)} channel records, "
+                  f"metadata records {sorted(plan.metadata)}, the chunk headers and message indexes")
+    else:
+        names = {0x01: "header", 0x03: "schema records", 0x04: "channel records", 0x05: "messages outside chunks",
+                 0x09: "attachments", 0x0C: "metadata records"}
+        parts = [f"{n} {names.get(op, f'records of opcode {op:#04x}')}" for op, n in sorted(plan.outside.items())
+                 if op not in (0x0F, 0x02)]
+        covers = ", ".join(parts) + f" (metadata {sorted(plan.metadata)}), the chunk headers and message indexes"
+    explained = any(x.kind in ("damaged_chunk", "damaged_records", "skipped_record", "orphan_index", "duplicate_chunk",
+                               "damaged_index", "index_mismatch") for x in losses)
+    losses.append(Loss(
+        "data_crc_explained" if explained else "data_crc",
+        f"data-section CRC mismatch (bytes 0-{plan.data_end}): a byte outside the chunks' own checksums changed"
+        + (" (the damage reported above may be all of it)" if explained else "")
+        + f". That CRC alone covers {covers}: values in them (the run config, messages outside chunks) may be "
+        "altered; chunk contents are checked by their own CRCs.",
+        0, 0))
+
+
+def _read_metadata(metadata: dict[str, dict[str, str]], losses: list[Loss]) -> tuple[Any, Any, list[str]]:
+    """``(config, truth, names of damaged records)``.
+
+    A record whose bytes are damaged (its text is not JSON at all: a syntax error) is left out
+    (config ``{}``, truth ``None``) and reported as a loss, so the samples can still be read.
+    JSON that parses but is not what the toolkit writes (NaN, nesting, another type, bad
+    fields) is refused by :func:`decode_record` / :func:`parse_config` as before.
+    """
+    import json
+
+    out: dict[str, Any] = {}
+    damaged = []
+    for name in (CONFIG_RECORD, TRUTH_RECORD):
+        if name not in metadata:
+            continue
+        text = metadata[name].get("json") if isinstance(metadata[name], dict) else None
+        if isinstance(text, str):
+            try:
+                json.loads(text)
+            except json.JSONDecodeError as exc:
+                damaged.append(name)
+                losses.append(Loss("damaged_metadata", f"metadata record {name!r} is damaged (not valid JSON: {exc}) "
+                                   "and was not used" + ("; t counts from the first message"
+                                                         if name == CONFIG_RECORD else ""), 0, 0))
+                continue
+            except RecursionError:
+                pass  # decode_record says so
+        out[name] = decode_record(name, metadata[name])
+    return out.get(CONFIG_RECORD, {}), out.get(TRUTH_RECORD), damaged
+
+
+def _unique_chunks(chunks: list[ChunkRef], losses: list[Loss], t0: int) -> list[ChunkRef]:
+    """The chunks in file order, each once: a chunk repeating an earlier one (same times, sizes
+    and CRC: a duplicated record, or one listed twice in the index) is skipped and reported."""
+    seen: dict[tuple, int] = {}
+    out = []
+    for ref in sorted(chunks, key=lambda r: r.file_offset):
+        key = (ref.start_time, ref.end_time, ref.uncompressed_size, ref.uncompressed_crc, ref.compressed_size,
+               ref.compression)
+        if not ref.loose and ref.uncompressed_crc and key in seen:
+            losses.append(Loss("duplicate_chunk", f"{ref.describe(t0)} repeats the chunk at byte {seen[key]} (same "
+                                                  "log times, sizes and CRC): skipped, its messages are read once",
+                               ref.file_offset, 0, ref.start_time, ref.end_time))
+            continue
+        seen.setdefault(key, ref.file_offset)
+        out.append(ref)
+    return out
 
 
 def _window_ns(t0: int, t_s: float | None, default: int) -> int:
@@ -491,28 +568,45 @@ def _frames(plan: FilePlan, decoder: _Decoder, t0: int) -> tuple[dict, dict]:
     return frames, infos
 
 
-#: Severity of each kind of loss ("error" for every other kind): a warning lost no data.
-_SEVERITY = {"damaged_tail": "info", "damaged_summary": "warning", "damaged_index": "warning"}
+#: Severity of each kind of loss ("error" for every other kind): a warning lost no data, info
+#: is not damage. ``salvage=False`` raises on errors and warnings.
+_SEVERITY = {"damaged_tail": "info", "private_record": "info", "damaged_summary": "warning",
+             "damaged_index": "warning", "duplicate_chunk": "warning", "data_crc_explained": "warning"}
+
+
+def _samples(t_a: int, t_b: int, fs_hz: float | None) -> str:
+    """", about N samples at F Hz" for the log-time span [t_a, t_b] ns (empty without a rate)."""
+    if not fs_hz or not 0 < fs_hz < 1e9:
+        return ""
+    return f", about {int(round((t_b - t_a) * 1e-9 * fs_hz)) + 1} samples at {fs_hz:g} Hz"
 
 
 def _loss_findings(path: Any, losses: list[Loss], plan: FilePlan, t0: int, salvage: bool,
-                   last_read: int | None) -> list[Finding]:
+                   last_read: int | None, fs_hz: float | None = None) -> list[Finding]:
     findings = []
     for loss in losses:
         if loss.kind == "truncated":
             upto = "nothing read" if last_read is None else f"data read up to t = {_fmt_time(last_read, t0)}"
+            cut = ""
+            if loss.start_time is not None and loss.end_time is not None:
+                cut = (f" (the cut chunk held t = {_fmt_time(loss.start_time, t0)} to "
+                       f"{_fmt_time(loss.end_time, t0)}{_samples(loss.start_time, loss.end_time, fs_hz)})")
+            held = f", about {fs_hz:.0f} samples at {fs_hz:g} Hz" if _samples(0, 0, fs_hz) else ""
             msg = (f"{path}: truncated or damaged at byte {loss.file_offset} of {plan.file_size}: "
                    f"{loss.lost_bytes} bytes ({loss.lost_bytes / max(plan.file_size, 1):.1%}) after the last "
-                   f"complete chunk lost; {upto}. ({loss.message})")
+                   f"complete chunk lost{cut}; {upto}. The file was not finished by its writer: whatever it still "
+                   f"held in memory when it stopped is not in the file either (a LogWriter holds up to its "
+                   f"flush_interval_s of log time, 1 s by default{held}). ({loss.message})")
         elif loss.kind == "damaged_chunk":
             msg = f"{path}: damaged chunk: {loss.message}"
-        elif loss.kind == "damaged_records":
+        elif loss.kind in ("damaged_records", "orphan_index", "skipped_record") and loss.start_time is not None:
+            span = "" if loss.end_time is None else _samples(loss.start_time, loss.end_time, fs_hz)
             msg = (f"{path}: {loss.message}; messages logged between t = {_fmt_time(loss.start_time, t0)} "
-                   f"and {_fmt_time(loss.end_time, t0)} lost")
+                   f"and {_fmt_time(loss.end_time, t0)} lost{span}")
         else:
             msg = f"{path}: {loss.message}"
         severity = _SEVERITY.get(loss.kind, "error")
-        if not salvage and severity == "error":
+        if not salvage and severity != "info":
             raise LogDamagedError(msg + " Pass salvage=True to read what is intact.")
         if severity != "info":
             warnings.warn(msg, LogSalvageWarning, stacklevel=3)

@@ -14,7 +14,7 @@ from typing import Any, BinaryIO
 
 from logging_io.chunks import ChunkDamage, ChunkRef, parse_message_indexes
 
-__all__ = ["Loss", "FilePlan", "scan_indexed", "scan_linear", "read_chunk_data"]
+__all__ = ["Loss", "FilePlan", "scan_indexed", "scan_linear", "read_chunk_data", "data_section_crc"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 
@@ -43,10 +43,14 @@ class FilePlan:
     channels: dict[int, Any] = field(default_factory=dict)  # id -> mcap.records.Channel
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     chunks: list[ChunkRef] = field(default_factory=list)
-    #: messages outside chunks: (file offset, mcap.records.Message)
-    loose: list[tuple[int, Any]] = field(default_factory=list)
     losses: list[Loss] = field(default_factory=list)
     message_count: int | None = None
+    #: where the DataEnd record starts (= the end of the data section its CRC covers) and that
+    #: CRC (0: not set); ``None`` when the file has no DataEnd (truncated)
+    data_end: int | None = None
+    data_crc: int = 0
+    #: records outside chunks seen by a linear scan, by opcode (what only the data CRC covers)
+    outside: dict[int, int] = field(default_factory=dict)
 
 
 def _check_magic(f: BinaryIO, size: int) -> None:
@@ -88,6 +92,14 @@ def read_chunk_data(f: BinaryIO, ref: ChunkRef, out: bytearray | None = None,
     """
     if ref.data is not None:
         return ref.data
+    if ref.loose:  # messages outside chunks: their records as they are in the file
+        if file_size is not None and ref.file_offset + ref.compressed_size > file_size:
+            raise ChunkDamage(f"messages at byte {ref.file_offset} run past the end of the file")
+        f.seek(ref.file_offset)
+        if out is not None and len(out) >= ref.compressed_size:
+            mv = memoryview(out)[:ref.compressed_size]
+            return mv[:f.readinto(mv)]
+        return f.read(ref.compressed_size)
     comp = ref.compression.encode()
     # opcode u8, length u64, start/end time u64, uncompressed size u64, crc u32, compression
     # (u32 length + text), records (u64 length + bytes): one read of all of it
@@ -138,6 +150,7 @@ def scan_indexed(f: BinaryIO, size: int) -> FilePlan | None:
     if summary is None or not summary.chunk_indexes or summary.statistics is None or not summary.channels:
         return None
     plan = FilePlan(file_size=size, indexed=True)
+    plan.data_end, plan.data_crc = _data_end(f, size)
     plan.schemas = dict(summary.schemas)
     plan.channels = dict(summary.channels)
     total = 0
@@ -198,6 +211,40 @@ def _check_summary_crc(f: BinaryIO, size: int) -> None:
         raise ValueError("summary CRC mismatch")
 
 
+def _data_end(f: BinaryIO, size: int) -> tuple[int | None, int]:
+    """``(offset, data_section_crc)`` of the DataEnd record just before the summary (or the footer)."""
+    f.seek(size - 8 - 29 + 9)
+    (summary_start,) = struct.unpack("<Q", f.read(8))
+    at = (summary_start or size - 8 - 29) - 13
+    if at < 8:
+        return None, 0
+    f.seek(at)
+    raw = f.read(13)
+    if len(raw) < 13 or raw[0] != 0x0F or struct.unpack_from("<Q", raw, 1)[0] != 4:
+        return None, 0
+    return at, struct.unpack_from("<I", raw, 9)[0]
+
+
+def data_section_crc(path: str, end: int, block: int = 4 << 20) -> int:
+    """CRC32 of the file's bytes ``[0, end)`` (what the DataEnd record's CRC covers).
+
+    Reads in ``block``-sized pieces from its own file handle, so it can run in a thread while
+    the reader decodes (``zlib.crc32`` releases the GIL).
+    """
+    import zlib
+
+    crc = 0
+    with open(path, "rb") as f:
+        left = end
+        while left > 0:
+            piece = f.read(min(block, left))
+            if not piece:
+                break
+            crc = zlib.crc32(piece, crc)
+            left -= len(piece)
+    return crc
+
+
 def _chunk_crc(f: BinaryIO, ci: Any) -> int:
     # the chunk index does not carry the CRC; it sits at a fixed place in the chunk record
     f.seek(ci.chunk_start_offset + 9 + 24)
@@ -249,6 +296,16 @@ def _chunk_at(f: BinaryIO, pos: int, size: int) -> tuple[int, int] | None:
     return t0, t1
 
 
+def _cut_chunk_times(f: BinaryIO, pos: int) -> tuple[int | None, int | None]:
+    """Log times a chunk record at ``pos`` declares in its header (cut off or not), else ``(None, None)``."""
+    f.seek(pos)
+    head = f.read(25)
+    if len(head) < 25 or head[0] != 0x06:
+        return None, None
+    t0, t1 = struct.unpack_from("<QQ", head, 9)
+    return (t0, t1) if t0 <= t1 else (None, None)
+
+
 def _next_chunk(f: BinaryIO, start: int, size: int) -> int | None:
     """Offset of the next plausible Chunk record at or after ``start`` (resynchronisation)."""
     import mmap
@@ -291,10 +348,63 @@ def _iter_top_level(f: BinaryIO, pos: int, size: int, max_record_bytes: int):
         if opcode == 0x06:  # a chunk: only its header now; the records are read when decoded
             body = f.read(min(length, 40 + 64))
             f.seek(pos + 9 + length)
+        elif opcode == 0x05:  # messages outside chunks: a run of them at once, as a pseudo-chunk
+            run = _message_run(f, pos, size)
+            if run is not None:
+                yield pos, opcode, run, run.compressed_size - 9
+                pos += run.compressed_size
+                f.seek(pos)
+                continue
+            body = f.read(length)
         else:
             body = f.read(length)
         yield pos, opcode, body, length
         pos += 9 + length
+
+
+#: Bytes of messages outside chunks taken as one pseudo-chunk (bounds the reader's buffers).
+LOOSE_RUN_BYTES = 4 << 20
+_MSG_HEAD = struct.Struct("<BQHIQ")  # opcode, length, channel id, sequence, log time
+
+
+def _message_run(f: BinaryIO, pos: int, size: int) -> ChunkRef | None:
+    """The Message records back to back from ``pos`` (up to :data:`LOOSE_RUN_BYTES`) as a ChunkRef.
+
+    Messages outside chunks (legal MCAP, written by other tools) are laid out exactly like the
+    records inside an uncompressed chunk, so the reader decodes a run of them like one: its
+    "message index" (log time, offset per channel) is built here, by one walk over the bytes
+    in memory (no Python object per message). ``None`` when not even one message fits.
+    """
+    import numpy as np
+
+    from logging_io.chunks import _INDEX_ENTRY, MIN_BODY
+
+    f.seek(pos)
+    window = f.read(min(LOOSE_RUN_BYTES, size - pos))
+    end, p = len(window), 0
+    offs, cids, times = [], [], []
+    unpack, min_body = _MSG_HEAD.unpack_from, MIN_BODY[0x05]
+    while p + 23 <= end:
+        opcode, length, cid, _seq, lt = unpack(window, p)
+        if opcode != 0x05 or length < min_body or p + 9 + length > end:
+            break
+        offs.append(p)
+        cids.append(cid)
+        times.append(lt)
+        p += 9 + length
+    if not offs:
+        return None
+    off = np.array(offs, np.uint64)
+    cid_a = np.array(cids, np.uint16)
+    t = np.array(times, np.uint64)
+    index = {}
+    for c in np.unique(cid_a).tolist():
+        sel = cid_a == c
+        e = np.empty(int(sel.sum()), _INDEX_ENTRY)
+        e["log_time"], e["offset"] = t[sel], off[sel]
+        index[int(c)] = e
+    return ChunkRef(start_time=int(t.min()), end_time=int(t.max()), uncompressed_size=p, uncompressed_crc=0,
+                    compression="", compressed_size=p, file_offset=pos, data=None, message_index=index, loose=True)
 
 
 def _parse_chunk(start: int, body: bytes, length: int) -> ChunkRef:
@@ -308,6 +418,44 @@ def _parse_chunk(start: int, body: bytes, length: int) -> ChunkRef:
                     compressed_size=rlen, file_offset=start, data=None)
 
 
+#: Opcodes of the summary section (after DataEnd) besides Schema and Channel.
+_SUMMARY_OPCODES = (0x08, 0x0A, 0x0B, 0x0D, 0x0E)
+
+
+def _index_fits(index: dict, chunk: ChunkRef) -> bool:
+    """True when every entry lies inside the chunk: offset below its size, time in its span."""
+    for e in index.values():
+        if e.shape[0] and (int(e["offset"].max()) >= chunk.uncompressed_size or int(e["log_time"].min()) < chunk.start_time
+                           or int(e["log_time"].max()) > chunk.end_time):
+            return False
+    return True
+
+
+def _orphan_index(start: int, length: int, index: dict) -> Loss:
+    """A message index that follows no chunk: the chunk it indexed was not recognised."""
+    n = sum(e.shape[0] for e in index.values())
+    times = [int(t) for e in index.values() if e.shape[0] for t in (e["log_time"].min(), e["log_time"].max())]
+    t0, t1 = (min(times), max(times)) if times else (None, None)
+    return Loss("orphan_index", f"message index at byte {start} ({9 + length} bytes) belongs to no chunk read: the "
+                f"chunk before it was not recognised (damaged), or the record itself is damaged; {n} indexed "
+                "messages are lost", start, 0, t0, t1)
+
+
+def _single_message(start: int, body: bytes) -> ChunkRef:
+    """A pseudo-chunk of one Message record outside chunks (``body`` without opcode and length)."""
+    import numpy as np
+
+    from logging_io.chunks import _INDEX_ENTRY
+
+    if len(body) < 22:
+        raise ValueError(f"message record at byte {start} is shorter ({len(body)} bytes) than its fields")
+    cid, _seq, lt = struct.unpack_from("<HIQ", body, 0)
+    e = np.zeros(1, _INDEX_ENTRY)
+    e["log_time"] = lt
+    return ChunkRef(start_time=lt, end_time=lt, uncompressed_size=9 + len(body), uncompressed_crc=0, compression="",
+                    compressed_size=9 + len(body), file_offset=start, data=None, message_index={cid: e}, loose=True)
+
+
 def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
     """Plan by reading the file record by record (no summary needed).
 
@@ -317,29 +465,40 @@ def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
     Chunks and message indexes are parsed here (numpy for the index entries); Schema,
     Channel, Message, Metadata and Header bodies by ``mcap.records``.
     """
-    from mcap.records import Channel, Header, Message, Metadata, Schema
+    from mcap.records import Channel, Header, Metadata, Schema
 
     _check_magic(f, size)
     plan = FilePlan(file_size=size, indexed=False)
     pos = 8
     done = False
+    in_summary = False  # after DataEnd: summary records are expected
     while not done:
         good_end = pos
-        last: ChunkRef | None = None
+        last: ChunkRef | None = None  # the chunk the message indexes that follow belong to
+        distrusted = False  # its indexes were dropped (two for one channel): the rest are not orphans
         try:
             for start, opcode, body, length in _iter_top_level(f, pos, size, max_record_bytes):
                 good_end = start + 9 + length
+                if opcode not in (0x06, 0x07):
+                    plan.outside[opcode] = plan.outside.get(opcode, 0) + (
+                        sum(e.shape[0] for e in body.message_index.values()) if isinstance(body, ChunkRef) else 1)
                 if opcode == 0x06:
-                    last = _parse_chunk(start, body, length)
+                    last, distrusted = _parse_chunk(start, body, length), False
                     plan.chunks.append(last)
+                    continue
                 elif opcode == 0x07:
-                    if last is not None:
-                        index = parse_message_indexes(struct.pack("<BQ", opcode, len(body)) + body)
+                    index = parse_message_indexes(struct.pack("<BQ", opcode, len(body)) + body)
+                    if last is not None and not _index_fits(index, last):
+                        last = None  # not this chunk's index (a damaged record, or the chunk's was lost)
+                    if last is None and not distrusted and not in_summary:
+                        plan.losses.append(_orphan_index(start, length, index))
+                    elif last is not None:
                         have = last.message_index or {}
                         if set(index) & set(have):  # two indexes for one channel: trust neither, walk the chunk
-                            last.message_index, last = None, None
+                            last.message_index, last, distrusted = None, None, True
                             continue
                         last.message_index = {**have, **index}
+                    continue
                 elif opcode == 0x03:
                     rec = Schema.read(_stream(body))
                     plan.schemas.setdefault(rec.id, rec)
@@ -347,22 +506,46 @@ def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
                     rec = Channel.read(_stream(body))
                     plan.channels.setdefault(rec.id, rec)
                 elif opcode == 0x05:
-                    plan.loose.append((start, Message.read(_stream(body), len(body))))
+                    if isinstance(body, ChunkRef):
+                        plan.chunks.append(body)
+                    else:  # one message larger than LOOSE_RUN_BYTES
+                        plan.chunks.append(_single_message(start, body))
                 elif opcode == 0x0C:
                     rec = Metadata.read(_stream(body))
                     plan.metadata[rec.name] = dict(rec.metadata)
                 elif opcode == 0x01:
+                    if start != 8:
+                        raise ValueError(f"a second header record at byte {start}")
                     rec = Header.read(_stream(body))
                     plan.profile, plan.library = rec.profile, rec.library
-                elif opcode == 0x02:  # footer
+                elif opcode == 0x0F:  # DataEnd: what follows is the summary
+                    if length != 4 or in_summary:
+                        raise ValueError(f"a DataEnd record at byte {start} of {length} bytes")
+                    plan.data_end, plan.data_crc = start, struct.unpack_from("<I", body, 0)[0]
+                    in_summary = True
+                elif opcode == 0x02:  # footer: 20 bytes, then the closing magic at the end of the file
+                    if length != 20:
+                        raise ValueError(f"a footer record at byte {start} of {length} bytes (expected 20)")
                     done = True
-                    if f.read(8) != _MAGIC:
-                        plan.losses.append(Loss("damaged_tail", "no closing magic after the footer", good_end,
-                                                size - good_end))
+                    if f.read(8) != _MAGIC or good_end + 8 != size:
+                        plan.losses.append(Loss("damaged_tail", "no closing magic at the end of the file after the "
+                                                f"footer at byte {start}", good_end, size - good_end))
                     break
+                elif opcode >= 0x80:  # a private record: legal, not read
+                    plan.losses.append(Loss("private_record", f"private record (opcode {opcode:#04x}, {length} "
+                                            f"bytes) at byte {start} not read", start, 9 + length))
+                elif opcode == 0x09 or (in_summary and opcode in _SUMMARY_OPCODES):
+                    pass  # attachments are not read; summary records are not needed by a linear scan
+                else:  # a record the data section cannot hold here: damage (e.g. a flipped opcode byte)
+                    prev_end = max((c.end_time for c in plan.chunks), default=None)
+                    plan.losses.append(Loss(
+                        "skipped_record",
+                        f"record at byte {start} has opcode {opcode:#04x}, which cannot stand "
+                        f"{'in the summary' if in_summary else 'in the data section'}; its {9 + length} bytes "
+                        "were skipped (a damaged record: a chunk whose opcode byte changed loses its messages)",
+                        start, 9 + length, prev_end, None))
                 # any record after a chunk other than its message indexes closes that chunk
-                if opcode not in (0x06, 0x07):
-                    last = None
+                last, distrusted = None, False
         except Exception as exc:  # noqa: BLE001 - any failure of the record walk is a truncation/damage point
             reason = type(exc).__name__ + (f": {exc}" if str(exc) else "")
             if last is not None and plan.chunks and plan.chunks[-1] is last:
@@ -371,7 +554,7 @@ def scan_linear(f: BinaryIO, size: int, max_record_bytes: int) -> FilePlan:
             nxt = _next_chunk(f, good_end + 1, size)
             if nxt is None:
                 plan.losses.append(Loss("truncated", f"file ends or breaks at byte {good_end} of {size} ({reason})",
-                                        good_end, size - good_end))
+                                        good_end, size - good_end, *_cut_chunk_times(f, good_end)))
                 done = True
             else:
                 prev_end = max((c.end_time for c in plan.chunks), default=None)

@@ -147,14 +147,19 @@ def _unset_summary_crc(bad: bytearray) -> None:
     struct.pack_into("<I", bad, len(bad) - 8 - 4, 0)  # footer summary CRC 0 = not set
 
 
-@pytest.fixture(scope="module")
-def small_log(tmp_path_factory):
-    p = tmp_path_factory.mktemp("hostile") / "run.mcap"
-    fr = synthetic_frames(0.6, np.random.default_rng(5), truth=False)
+def _write_log(p, duration_s: float, seed: int, robot: bool = True):
+    """A toolkit log in 64 KiB chunks: (its bytes, its frames)."""
+    fr = synthetic_frames(duration_s, np.random.default_rng(seed), truth=False)
     with LogWriter(p, CONFIG, chunk_size=64 * 1024) as w:
         w.write_stabilizer(fr[TOPIC_STABILIZER])
-        w.write_robot_state(fr["/robot/state"])
+        if robot:
+            w.write_robot_state(fr["/robot/state"])
     return p.read_bytes(), fr
+
+
+@pytest.fixture(scope="module")
+def small_log(tmp_path_factory):
+    return _write_log(tmp_path_factory.mktemp("hostile") / "run.mcap", 0.6, 5)
 
 
 def test_chunk_index_declaring_more_than_the_file_is_refused_before_reading(tmp_path, small_log):
@@ -228,7 +233,9 @@ def test_index_entry_pointing_at_another_record_is_reported_and_the_chunk_walked
     assert len(log.robot) == len(fr["/robot/state"]["log_time_ns"])
     assert any(f"chunk at byte {ci.chunk_start_offset}: its message index does not match its records" in w
                for w in warned), warned
-    assert [f.severity for f in log.checks.of_kind("salvage")] == ["warning"]  # nothing lost: a warning
+    # nothing lost: warnings (the index damage, and the data-section CRC that covers message indexes)
+    assert [f.severity for f in log.checks.of_kind("salvage")] == ["warning", "warning"]
+    assert "data-section CRC mismatch" in log.checks.of_kind("salvage")[1].message
 
 
 def test_tiny_chunk_size_is_refused():
@@ -237,3 +244,205 @@ def test_tiny_chunk_size_is_refused():
     for bad in (1024, MIN_CHUNK_SIZE - 1, True, 65536.0):
         with pytest.raises(LogArgumentError, match="chunk_size: expected an integer >= 65536"):
             LogWriter("never.mcap", CONFIG, chunk_size=bad).open()
+
+
+# ---------------------------------------------------------------- 2. messages outside chunks
+
+def _loose_log(path, fr, recs, *, with_robot: bool = False):
+    """The stabilizer frames written by mcap's own writer without chunks (as other tools may)."""
+    from mcap.writer import Writer
+
+    raw, n = recs.tobytes(), recs.dtype.itemsize
+    with open(path, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start(profile=PROFILE, library="another tool")
+        sid = w.register_schema(STABILIZER.name, SCHEMA_ENCODING, STABILIZER.ros2msg.encode())
+        cid = w.register_channel(STABILIZER.topic, MESSAGE_ENCODING, sid, {"schema_version": "1.0"})
+        jid = w.register_channel("/note", "json", 0)
+        w.add_metadata("esu.config", encode_record({**CONFIG, "schema_version": "1.0"}))
+        lt = recs["log_time"]
+        for i in range(recs.shape[0]):
+            w.add_message(cid, int(lt[i]), raw[i * n + 31:(i + 1) * n], int(lt[i]), sequence=i)
+            if i % 1000 == 0:
+                w.add_message(jid, int(lt[i]), json.dumps({"i": i}).encode(), int(lt[i]))
+        w.finish()
+
+
+def test_messages_outside_chunks_are_read_vectorised_and_memory_bounded(tmp_path):
+    """30 s of 5 kHz loose messages (20 MB): before, 150 s of them took 95 s CPU and 2.9 GB RSS
+    here (one Python object each); now they are read in pseudo-chunks of at most 4 MiB."""
+    from logging_io.scan import LOOSE_RUN_BYTES
+
+    fr, recs = _stab_records(30.0)
+    p = tmp_path / "loose.mcap"
+    _loose_log(p, fr, recs)
+    tracemalloc.start()
+    log, warned = _read(p)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert warned == []
+    stab = log.stabilizer
+    for c in ("counter", "x_l", "i_meas_r", "mode", "log_time_ns"):
+        np.testing.assert_array_equal(stab[c].to_numpy(), np.asarray(fr[c]), err_msg=c)
+    assert log.topics["/note"]["log_time_ns"].tolist() == fr["log_time_ns"][::1000].tolist()
+    decoded = sum(a.nbytes for a in (stab[c].to_numpy() for c in stab.columns))
+    # the columns, plus one pseudo-chunk buffer and the per-message index (16 B a message)
+    assert peak < 1.5 * decoded + 2 * LOOSE_RUN_BYTES + 16 * len(stab), (peak, decoded)
+
+
+# ---------------------------------------------------------------- 3. a flipped chunk opcode, no summary
+
+@pytest.fixture(scope="module")
+def crashed_log(tmp_path_factory):
+    """A 1.2 s log cut after its last chunk (what a crashed writer leaves: no summary) and its chunks."""
+    from mcap.reader import make_reader
+
+    p = tmp_path_factory.mktemp("crashed") / "run.mcap"
+    data, fr = _write_log(p, 1.2, 9, robot=False)
+    with open(p, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    end = chunks[-1].chunk_start_offset + chunks[-1].chunk_length + chunks[-1].message_index_length
+    return data[:end], fr[TOPIC_STABILIZER], chunks
+
+
+@pytest.mark.parametrize("flip", [0x10, 0x40, 0x80, 0x08, 0x01, 0x04], ids=lambda b: f"xor{b:#04x}")
+def test_flipped_chunk_opcode_without_summary_is_reported(tmp_path, crashed_log, flip):
+    """0x06 ^ flip: an unknown, private, summary-only (0x0e), message-index (0x07) or footer (0x02)
+    opcode. Before, the chunk vanished with no finding (0x16 here: 0.6 s of data)."""
+    data, stab, chunks = crashed_log
+    k = len(chunks) // 2
+    ci = chunks[k]
+    bad = bytearray(data)
+    bad[ci.chunk_start_offset] ^= flip
+    p = tmp_path / "flip.mcap"
+    p.write_bytes(bytes(bad))
+    log, warned = _read(p)
+    got = log.stabilizer["counter"].to_numpy()
+    n_lost = len(stab["counter"]) - len(got)
+    assert n_lost > 0
+    # what comes back is the file's data minus that chunk, in order, and the loss is named
+    steps = np.diff(got.astype(np.int64))
+    assert np.isin(got, stab["counter"]).all() and (steps >= 1).all() and (steps > 1).sum() <= 1
+    errors = [f for f in log.checks.of_kind("salvage") if f.severity == "error"]
+    assert errors, warned
+    span = f"{ci.message_start_time * 1e-9:.3f} s"
+    assert any(span in f.message or f"byte {ci.chunk_start_offset}" in f.message for f in errors), warned
+    with pytest.raises(LogDamagedError):
+        read_log(p, salvage=False)
+
+
+# ---------------------------------------------------------------- 5. the data-section CRC
+
+def _replace_once(data: bytes, old: bytes, new: bytes) -> bytes:
+    assert data.count(old) == 1 and len(old) == len(new)
+    return data.replace(old, new)
+
+
+def test_altered_config_value_is_caught_by_the_data_section_crc(tmp_path, small_log):
+    """fs_hz 5000.0 -> 5001.0 (one flipped bit, still valid JSON): before, silently read as 5001 Hz."""
+    data, fr = small_log
+    p = tmp_path / "fs.mcap"
+    p.write_bytes(_replace_once(data, b'"fs_hz": 5000.0', b'"fs_hz": 5001.0'))
+    log, warned = _read(p)
+    assert log.config["fs_hz"] == 5001.0  # what the file says, now flagged
+    assert len(log.stabilizer) == len(fr[TOPIC_STABILIZER]["counter"])
+    crc = [f for f in log.checks.of_kind("salvage") if "data-section CRC mismatch" in f.message]
+    assert len(crc) == 1 and crc[0].severity == "error", warned
+    assert "metadata records ['esu.config']" in crc[0].message and "may be altered" in crc[0].message
+    with pytest.raises(LogDamagedError, match="data-section CRC mismatch"):
+        read_log(p, salvage=False)
+    # intact: the CRC is checked and matches (no finding)
+    q = tmp_path / "ok.mcap"
+    q.write_bytes(data)
+    assert read_log(q, salvage=False).checks.of_kind("salvage") == ()
+
+
+def test_altered_loose_message_is_caught_by_the_data_section_crc(tmp_path):
+    """A flipped bit in a message outside chunks, where no chunk CRC applies (mcap's writer with
+    data CRCs on, as LogWriter writes them)."""
+    from mcap.writer import Writer
+
+    fr, recs = _stab_records(0.1)
+    raw, n = recs.tobytes(), recs.dtype.itemsize
+    p = tmp_path / "loose.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f, use_chunking=False, enable_data_crcs=True)
+        w.start()
+        sid = w.register_schema(STABILIZER.name, SCHEMA_ENCODING, STABILIZER.ros2msg.encode())
+        cid = w.register_channel(STABILIZER.topic, MESSAGE_ENCODING, sid, {"schema_version": "1.0"})
+        for i in range(recs.shape[0]):
+            w.add_message(cid, int(recs["log_time"][i]), raw[i * n + 31:(i + 1) * n], int(recs["log_time"][i]))
+        w.finish()
+    data = bytearray(p.read_bytes())
+    x_l = fr["x_l"][100]
+    at = bytes(data).index(np.float64(x_l).tobytes())
+    data[at] ^= 0x01  # the last bit of x_l of message 100
+    p.write_bytes(bytes(data))
+    log, warned = _read(p)
+    assert log.stabilizer["x_l"].to_numpy()[100] != x_l  # altered, but no longer silently
+    assert any("data-section CRC mismatch" in w and "messages outside chunks" in w for w in warned), warned
+    with pytest.raises(LogDamagedError, match="data-section CRC"):
+        read_log(p, salvage=False)
+
+
+# ---------------------------------------------------------------- 6. damaged metadata JSON
+
+@pytest.mark.parametrize("record", ["esu.config", "esu.truth"])
+def test_one_bad_byte_in_metadata_json_keeps_the_samples(tmp_path, record):
+    fr = synthetic_frames(0.3, np.random.default_rng(2), truth=True)
+    p = tmp_path / "meta.mcap"
+    with LogWriter(p, {**CONFIG, "start_time_ns": 0}, truth={"params": {"f_hz": 22.0}}) as w:
+        w.write_stabilizer(fr[TOPIC_STABILIZER])
+    key = b'"fs_hz": 5000.0' if record == "esu.config" else b'"f_hz": 22.0'
+    p.write_bytes(_replace_once(p.read_bytes(), key, key.replace(b":", b";")))  # one byte: invalid JSON
+    log, warned = _read(p)
+    np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), fr[TOPIC_STABILIZER]["counter"])
+    assert log.damaged_metadata == (record,)
+    assert record in log.metadata  # the raw text is kept
+    if record == "esu.config":
+        assert log.config == {} and log.truth == {"params": {"f_hz": 22.0}}
+    else:
+        assert log.config["fs_hz"] == 5000.0 and log.truth is None
+    assert any(f"metadata record '{record}' is damaged" in w for w in warned), warned
+    with pytest.raises(LogDamagedError, match=f"'{record}' is damaged"):
+        read_log(p, salvage=False)
+
+
+# ---------------------------------------------------------------- smaller: duplicates, lost samples
+
+def test_duplicated_chunk_is_read_once_and_reported(tmp_path, crashed_log):
+    data, stab, chunks = crashed_log
+    ci = chunks[2]
+    whole = data[ci.chunk_start_offset: ci.chunk_start_offset + ci.chunk_length + ci.message_index_length]
+    at = chunks[3].chunk_start_offset
+    p = tmp_path / "dup.mcap"
+    p.write_bytes(_closed([data[:at], whole, data[at:]]))  # chunk 2 again after itself (no summary: linear read)
+    log, warned = _read(p)
+    np.testing.assert_array_equal(log.stabilizer["counter"].to_numpy(), stab["counter"])
+    assert any(f"repeats the chunk at byte {ci.chunk_start_offset}" in w for w in warned), warned
+    with pytest.raises(LogDamagedError, match="repeats the chunk"):
+        read_log(p, salvage=False)
+
+
+def test_crashed_writer_warning_names_the_samples_not_only_bytes(tmp_path):
+    """SIGKILL of a block writer leaves a file ending after a whole chunk: 0 bytes lost, ~1 s of
+    samples gone; the warning says so (and how many samples a second holds)."""
+    fr = synthetic_frames(3.0, np.random.default_rng(4), truth=False)[TOPIC_STABILIZER]
+    p = tmp_path / "crash.mcap"
+    w = LogWriter(p, CONFIG).open()
+    for k in range(30):  # 0.1 s blocks, as a recorder
+        sel = (fr["log_time_ns"] >= k * 100_000_000) & (fr["log_time_ns"] < (k + 1) * 100_000_000)
+        w.write_stabilizer({c: v[sel] for c, v in fr.items()})
+    snapshot = tmp_path / "snapshot.mcap"
+    snapshot.write_bytes(p.read_bytes())
+    w.close()
+    log, warned = _read(snapshot)
+    assert len(log.stabilizer) < len(fr["counter"])
+    msg = next(m for m in warned if "truncated" in m)
+    assert " 0 bytes (0.0%)" in msg and "flush_interval_s of log time, 1 s by default, about 5000 samples at 5000 Hz" in msg
+    # cut inside a chunk: the cut chunk's span and samples are named
+    cut = tmp_path / "cut.mcap"
+    data = snapshot.read_bytes()
+    cut.write_bytes(data[: len(data) - 20_000])
+    _, warned = _read(cut)
+    assert any("the cut chunk held t = " in m and "samples at 5000 Hz" in m for m in warned), warned

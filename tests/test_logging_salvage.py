@@ -110,8 +110,12 @@ def test_damaged_chunk_in_the_middle_is_skipped_and_named(tmp_path, original):
     p.write_bytes(bytes(bad))
     with pytest.warns(LogSalvageWarning, match=f"{t0 * 1e-9:.3f} s to {t1 * 1e-9:.3f} s"):
         log = read_log(p)
-    lost = log.checks.of_kind("salvage")
+    found = log.checks.of_kind("salvage")
+    lost = [f for f in found if f.severity == "error"]
     assert len(lost) == 1 and lost[0].t_s == pytest.approx(t0 * 1e-9)
+    # the data-section CRC sees the same byte, and says the damage above may explain it
+    assert [f.message for f in found if f.severity != "error"] == [
+        m for m in (f.message for f in found) if "CRC mismatch (bytes 0-" in m and "may be all of it" in m]
     before = sum(c[2] for c in chunks[:k])
     counter = log.stabilizer["counter"].to_numpy()
     expected = np.r_[np.arange(before), np.arange(before + n_stab, sum(c[2] for c in chunks))]

@@ -142,8 +142,8 @@ class ConversionRecord:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "ConversionRecord":
         """Inverse of :meth:`to_dict`; refuses another major schema version."""
-        version = str(data.get("schema_version", ""))
-        if version.split(".")[0] != RECORD_SCHEMA_VERSION.split(".")[0]:
+        version = data.get("schema_version")
+        if not isinstance(version, str) or version.split(".")[0] != RECORD_SCHEMA_VERSION.split(".")[0]:
             raise ImportError_(
                 f"import record schema version {RECORD_SCHEMA_VERSION.split('.')[0]}.x expected; found "
                 f"{version!r}. Use a toolkit version that wrote this log"
