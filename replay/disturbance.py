@@ -9,9 +9,9 @@
   the robot motion as an unknown white-jerk input. Any operating log can then be replayed under
   another controller.
 
-The sensor noise is estimated on the way: a first level from the PSD floor, then level and AR
-spectrum from the smoother's residuals (the innovations), and the process noise ``q`` of the
-robot-motion model by maximum likelihood of the innovations.
+The sensor noise is estimated on the way: the white level from the PSD floor (what the sensor
+model keeps), the smoother's noise level from its residuals (the innovations), and the process
+noise ``q`` of the robot-motion model by maximum likelihood of the innovations.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from replay.errors import ReplayDataError
 from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state, tool_motion
 from replay.loop import simulate_linear
 from replay.plant import discrete_plant
+from replay.seeding import content_hash
 from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component_psd, noise_floor_std
 from sysid.model import PlantModel
 
@@ -57,6 +58,12 @@ class Disturbance:
     tool : ndarray, shape (N, 2), optional
         The smoother's estimate of the tool's true ``[tau, phi]`` during the logged run
         (``P u + w`` with free springs, ``d`` with blocked springs) [m, rad].
+    identity : str
+        SHA-256 of the run's content (sensor readings, actuator input, springs blocked or not, rate;
+        :func:`replay.seeding.content_hash`): the run's random streams are derived from it.
+    u : ndarray, shape (N, 2), optional
+        Generalized actuator forces ``[u_tau, u_phi]`` of a free-spring run [N, N m] (``None`` for a
+        reference run); plant draws of the Monte Carlo remove ``(P_draw - P) u`` from ``w``.
     """
 
     t: np.ndarray
@@ -68,6 +75,13 @@ class Disturbance:
     q: tuple[float, float]
     source: str = ""
     tool: np.ndarray | None = None
+    identity: str = ""
+    u: np.ndarray | None = None
+
+    @property
+    def run_identity(self) -> str:
+        """:attr:`identity`, or for a disturbance built by hand the hash of ``w`` and the rate."""
+        return self.identity or content_hash(self.w, tag=f"w;fs={self.fs_hz!r}")
 
 
 def _dof_noise_var(sigma: float, d_m: float) -> tuple[float, float]:
@@ -169,9 +183,17 @@ def extract_disturbance(
             noise_ar=tuple(0.5 * (a + b) for a, b in zip(ar_l, ar_r)),
             source="innovations (smoother residuals)",
         )
+    if passes == 2:
+        # the sensor model keeps the white level of the PSD floor (1.5-2.4 kHz at 5 kHz, where the tool's
+        # motion has rolled off): the smoother's residuals also hold what the white-jerk robot model
+        # misses (an AR fit to them put the predicted sensed RMS 16 % high on the 0.03 m/s run)
+        sensor = replace(sensor, noise_std_m=sigma0, noise_ar=(),
+                         source="white level from the PSD floor (smoother noise level from its residuals)")
     t = np.arange(n) / fs_hz
     tool = dd.copy() if blocked else y_u + w
-    return Disturbance(t, w, dd, float(fs_hz), bool(blocked), sensor, (float(q[0]), float(q[1])), source, tool)
+    identity = content_hash(x, u, tag=f"blocked={bool(blocked)};fs={float(fs_hz)!r}")
+    return Disturbance(t, w, dd, float(fs_hz), bool(blocked), sensor, (float(q[0]), float(q[1])), source, tool,
+                       identity, None if blocked else np.ascontiguousarray(u))
 
 
 def run_geometry(log_or_config: Any) -> dict[str, Any]:

@@ -8,6 +8,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from esu.core.dofs import DOFS
+from replay.metrics import fmt_num
 from replay.predict import Prediction
 from replay.validation import Validation, error_psd
 
@@ -56,8 +57,13 @@ def log_binned(f: np.ndarray, psd: np.ndarray, n_bins: int = 300) -> tuple[np.nd
     return fb, pb
 
 
-def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: float | None = 20.0, title: str = ""):
-    """Tool error over time without and with stabilization (the paper's Figs. 5-7)."""
+def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: float | None = None, title: str = ""):
+    """Tool error over time without and with stabilization (the paper's Figs. 5-7).
+
+    ``limit_um`` (default: the prediction's spec, ``p.spec.max_abs_e_tau_um``) is drawn as ``±limit`` lines.
+    """
+    if limit_um is None:
+        limit_um = p.spec.max_abs_e_tau_um
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True)
     sig, dist = p.signals, p.disturbance
@@ -78,7 +84,8 @@ def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: floa
     ax.plot(*envelope(sig.t, -sig.y_true[:, 0] * 1e6), color="tab:blue", lw=0.8, label="predicted, true tool error")
     if limit_um:
         for s in (-1, 1):
-            ax.axhline(s * limit_um, color="tab:red", ls="--", lw=0.8)
+            ax.axhline(s * limit_um, color="tab:red", ls="--", lw=0.8,
+                       label=f"±{fmt_num(limit_um)} µm limit" if s > 0 else None, gid=f"limit{'+' if s > 0 else '-'}")
     ax.axvline(p.spec.settle_s, color="0.6", ls=":", lw=0.8)
     ax.set_ylabel("e_tau stabilized [µm]")
     ax.legend(loc="upper right", fontsize=8)

@@ -22,11 +22,12 @@ The plain reference (the real :class:`controller.Stabilizer` stepped in Python) 
 from __future__ import annotations
 
 import functools
+import math
 
 import numba
 import numpy as np
 
-__all__ = ["closed_loop_kernel", "linear_ss_kernel", "standard_normal_fill"]
+__all__ = ["closed_loop_kernel", "draw_metrics_kernel", "linear_ss_kernel", "standard_normal_fill"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -54,7 +55,7 @@ def closed_loop_kernel(n_p: int, n_k: int = 3):
     if not (isinstance(n_p, int) and isinstance(n_k, int) and n_p >= 1 and n_k >= 1):
         raise ValueError(f"plant and controller orders must be integers >= 1; found {n_p!r}, {n_k!r}")
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, nogil=True)
     def kernel(
         Ap, Bp, Cp, Ak, Bk, Ck, Dk, sensor, sensor_inv, alloc, alloc_inv, f_peak, f_rms, thermal_a,
         thermal_limit, ii, n_c, w, white, white_gain, slow, slow_b, slow_g, slow_c0, setpoint, quant, n_s,
@@ -194,7 +195,7 @@ def closed_loop_kernel(n_p: int, n_k: int = 3):
     return kernel
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def standard_normal_fill(rng, out):  # pragma: no cover - compiled
     """Fill the C-contiguous ``out`` with ``rng.standard_normal(out.shape)``, in the same order.
 
@@ -236,3 +237,105 @@ def linear_ss_kernel(A, B, C, D, u, y, x0):  # pragma: no cover - compiled
             xn[i] = acc
         for i in range(n):
             x[i] = xn[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def draw_metrics_kernel(y_true, y_meas, force, p_thermal, sat, setpoint, i0, lim_tau, lim_phi, lim_f, env,
+                        scratch, out):  # pragma: no cover - compiled
+    """The metrics of one Monte Carlo draw in one pass over ``k >= i0`` (no arrays formed).
+
+    ``e = setpoint - y`` (``setpoint (N, 2)`` or ``(0, 2)`` for zero). Limits ``<= 0`` switch a
+    first-violation search off. ``env (K,)`` receives the max ``|e_tau|`` [m] of each of ``K`` equal
+    buckets of the evaluated span; ``scratch (N - i0,)`` is work space (``|e_tau|`` for the 99th
+    percentile). ``out (16,)`` receives, in this order: max ``|e_tau|``, its index, sum of
+    ``e_tau^2``, max sensed ``|e_tau|``, sum of sensed ``e_tau^2``, max ``|e_phi|``, peak ``|F_l|``,
+    peak ``|F_r|``, sum ``F_l^2``, sum ``F_r^2``, max continuous RMS force (sqrt of the monitor),
+    saturated samples, first index with ``|e_tau| > lim_tau`` (-1: none), the same for ``|e_phi|`` and
+    for the continuous force, and the 99th percentile of ``|e_tau|`` (numpy's linear interpolation).
+    """
+    N = y_true.shape[0]
+    has_sp = setpoint.shape[0] == N
+    n = N - i0
+    K = env.shape[0]
+    for b in range(K):
+        env[b] = 0.0
+    mx = 0.0
+    imx = i0
+    ss = 0.0
+    mxs = 0.0
+    sss = 0.0
+    mxp = 0.0
+    fl = 0.0
+    fr = 0.0
+    sfl = 0.0
+    sfr = 0.0
+    pm = 0.0
+    nsat = 0
+    ft = -1
+    fp = -1
+    ff = -1
+    for k in range(i0, N):
+        r0 = setpoint[k, 0] if has_sp else 0.0
+        r1 = setpoint[k, 1] if has_sp else 0.0
+        e = r0 - y_true[k, 0]
+        a = abs(e)
+        scratch[k - i0] = a
+        ss += e * e
+        if a > mx or a != a:  # a NaN (diverged draw) sticks
+            if mx == mx:
+                mx = a
+                imx = k
+        b = ((k - i0) * K) // n
+        if a > env[b]:
+            env[b] = a
+        if ft < 0 and lim_tau > 0.0 and (a > lim_tau or a != a):
+            ft = k
+        es = r0 - y_meas[k, 0]
+        sss += es * es
+        if abs(es) > mxs:
+            mxs = abs(es)
+        ep = abs(r1 - y_true[k, 1])
+        if ep > mxp:
+            mxp = ep
+        if fp < 0 and lim_phi > 0.0 and ep > lim_phi:
+            fp = k
+        f0 = force[k, 0]
+        f1 = force[k, 1]
+        sfl += f0 * f0
+        sfr += f1 * f1
+        if abs(f0) > fl:
+            fl = abs(f0)
+        if abs(f1) > fr:
+            fr = abs(f1)
+        pk = max(p_thermal[k, 0], p_thermal[k, 1])
+        if pk > pm:
+            pm = pk
+        if ff < 0 and lim_f > 0.0 and math.sqrt(pk) > lim_f:
+            ff = k
+        if sat[k]:
+            nsat += 1
+    out[0] = mx
+    out[1] = imx
+    out[2] = ss
+    out[3] = mxs
+    out[4] = sss
+    out[5] = mxp
+    out[6] = fl
+    out[7] = fr
+    out[8] = sfl
+    out[9] = sfr
+    out[10] = math.sqrt(pm)
+    out[11] = nsat
+    out[12] = ft
+    out[13] = fp
+    out[14] = ff
+    # 99th percentile, numpy's default (linear) interpolation between order statistics
+    pos = 0.99 * (n - 1)
+    lo = int(math.floor(pos))
+    hi = min(lo + 1, n - 1)
+    part = np.partition(scratch[:n], hi)
+    v_hi = part[hi]
+    v_lo = np.max(part[:hi]) if hi > lo else v_hi
+    g = pos - lo
+    # numpy's _lerp: a + (b - a) g, from the upper end for g >= 0.5 (bit-equal to np.percentile)
+    out[15] = v_hi - (v_hi - v_lo) * (1.0 - g) if g >= 0.5 else v_lo + (v_hi - v_lo) * g

@@ -15,7 +15,13 @@ import numpy as np
 
 from replay.errors import ReplayInputError
 
-__all__ = ["SPEC_SCHEMA_VERSION", "Spec", "Check", "Verdict", "ErrorStats", "error_stats", "verdict"]
+__all__ = ["SPEC_SCHEMA_VERSION", "Spec", "Check", "Verdict", "ErrorStats", "error_stats", "verdict", "fmt_num"]
+
+
+def fmt_num(x: float) -> str:
+    """A limit as a person writes it: ``5e-06 m * 1e6 -> "5"`` (rounded to 9 significant digits,
+    so 4.9999999999999996 prints as 5)."""
+    return f"{float(f'{x:.9g}'):g}"
 
 SPEC_SCHEMA_VERSION = "1.0"
 
@@ -76,6 +82,18 @@ class Spec:
     def to_dict(self) -> dict[str, Any]:
         return {"schema": "esu.ReplaySpec", "schema_version": SPEC_SCHEMA_VERSION, **asdict(self)}
 
+    @property
+    def max_abs_e_tau_um(self) -> float | None:
+        """The ``e_tau`` limit in µm as a person reads it (``5e-6 m -> 5.0``), or None."""
+        return None if self.max_abs_e_tau_m is None else float(fmt_num(self.max_abs_e_tau_m * 1e6))
+
+    def limits(self) -> dict[str, Any]:
+        """The limits in display units (what the replay JSON records)."""
+        ph = self.max_abs_e_phi_rad
+        return {"max_abs_e_tau_um": self.max_abs_e_tau_um,
+                "max_abs_e_phi_urad": None if ph is None else float(fmt_num(ph * 1e6)),
+                "rms_force_n": self.rms_force_n, "max_saturation_s": self.max_saturation_s, "settle_s": self.settle_s}
+
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
 
@@ -109,13 +127,16 @@ class Check:
     passed: bool
     first_violation_s: float | None = None
     violation_s: float = 0.0
+    detail: str = ""
 
     def describe(self) -> str:
         """One line a person reads."""
+        if self.detail:
+            return self.detail
         if self.passed:
-            return f"{self.name} = {self.value:.4g} {self.unit} <= {self.limit:.4g} {self.unit}"
+            return f"{self.name} = {self.value:.4g} {self.unit} <= {fmt_num(self.limit)} {self.unit}"
         when = f" first at t = {self.first_violation_s:.3f} s" if self.first_violation_s is not None else ""
-        return (f"{self.name} = {self.value:.4g} {self.unit} exceeds {self.limit:.4g} {self.unit}{when} "
+        return (f"{self.name} = {self.value:.4g} {self.unit} exceeds {fmt_num(self.limit)} {self.unit}{when} "
                 f"({self.violation_s:.3f} s above the limit)")
 
 

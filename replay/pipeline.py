@@ -162,12 +162,20 @@ def run_pipeline(
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
     ident_names: Sequence[str] | None = None,
+    draws: Any = "default",
+    max_risk: float = 0.05,
 ) -> PipelineResult:
     """Identify, tune, replay every reference (and stabilized) run and compare; see the module docstring.
 
     ``ident_names`` restricts identification to these runs (default: all identification runs,
-    the best fit is kept).
+    the best fit is kept). ``draws`` (:class:`replay.montecarlo.Draws`, ``None`` for one draw) and
+    ``max_risk`` go to every :func:`replay.predict`; each run's draws come from its own content and
+    ``seed`` (:mod:`replay.seeding`), so a run gives the same numbers whatever else is passed.
     """
+    from replay.montecarlo import DEFAULT_DRAWS
+
+    if isinstance(draws, str) and draws == "default":
+        draws = DEFAULT_DRAWS
     from controller.config import ControllerConfig, DofControllerParams
 
     say = progress or (lambda _m: None)
@@ -190,8 +198,6 @@ def run_pipeline(
     tuned_config, steps = tune_with_fallback(model, base, say)
     stab_by_key = {pair_key(s): s for s in groups["stabilized"]}
     runs: list[RunResult] = []
-    rng_seed = np.random.SeedSequence(seed)
-    seeds = iter(rng_seed.spawn(3 * (len(groups["reference"]) + len(groups["stabilized"])) + 1))
     ref_dist: dict[str, Any] = {}
     for ref in groups["reference"]:
         ref_dist[ref.name] = disturbance_from_log(ref.log, model, source=ref.name, progress=say)
@@ -208,20 +214,20 @@ def run_pipeline(
         if stab is not None:
             measured_cfg = _measured_controller(stab)
             say(f"replay: {ref.name} under the controller of {stab.name}")
-            p = predict(dist, model, measured_cfg, spec=spec, rng=np.random.default_rng(next(seeds)))
+            p = predict(dist, model, measured_cfg, spec=spec, seed=seed, draws=draws, max_risk=max_risk)
             v = validate_prediction(p, stab.log, name=stab.name, measured_estimate=stab_dist[stab.name])
             runs.append(RunResult(f"{ref.name} -> measured controller", p, v))
         say(f"replay: {ref.name} under the tuned controller")
-        p = predict(dist, model, tuned_config, spec=spec, rng=np.random.default_rng(next(seeds)))
+        p = predict(dist, model, tuned_config, spec=spec, seed=seed, draws=draws, max_risk=max_risk)
         runs.append(RunResult(f"{ref.name} -> tuned controller", p, None))
     for stab in groups["stabilized"]:
         dist = stab_dist[stab.name]
         cfg = _measured_controller(stab)
         say(f"replay: {stab.name} (Kalman-reconstructed disturbance) under its own controller")
-        p = predict(dist, model, cfg, spec=spec, rng=np.random.default_rng(next(seeds)))
+        p = predict(dist, model, cfg, spec=spec, seed=seed, draws=draws, max_risk=max_risk)
         v = validate_prediction(p, stab.log, name=stab.name, measured_estimate=dist)
         runs.append(RunResult(f"{stab.name} (Kalman) -> measured controller", p, v))
         if pair_key(stab) not in ref_by_key:
-            p = predict(dist, model, tuned_config, spec=spec, rng=np.random.default_rng(next(seeds)))
+            p = predict(dist, model, tuned_config, spec=spec, seed=seed, draws=draws, max_risk=max_risk)
             runs.append(RunResult(f"{stab.name} (Kalman) -> tuned controller", p, None))
     return PipelineResult(runs, model, label, tuned_config, steps, notes)

@@ -11,7 +11,9 @@ from replay.disturbance import Disturbance
 from replay.errors import ReplayInputError
 from replay.loop import LoopSignals, run_closed_loop
 from replay.metrics import ErrorStats, Spec, Verdict, error_stats, verdict
+from replay.montecarlo import DEFAULT_DRAWS, Draws, MonteCarlo, monte_carlo, risk_verdict
 from replay.plant import loop_plant
+from replay.seeding import stream_rng
 from replay.sensor import SensorModel
 from sysid.model import PlantModel
 
@@ -57,38 +59,75 @@ class Prediction:
     reduction_factor: float
     verdict: Verdict
     controller_label: str = ""
+    mc: MonteCarlo | None = None
+    single_verdict: Verdict | None = None
 
-    def summary(self) -> dict[str, Any]:
-        """Flat JSON-ready summary (the keys of ``esu replay --json``)."""
+    def band(self, key: str) -> tuple[float, float, float]:
+        """``(median, 5 %, 95 %)`` of a :data:`replay.montecarlo.METRICS` key over the draws; without a
+        Monte Carlo the single draw's value three times."""
+        if self.mc is not None:
+            return self.mc.band(key)
+        v = float(self._single()[key])
+        return v, v, v
+
+    def _single(self) -> dict[str, float]:
         s = self.stats
         return {
+            "max_abs_e_tau_um": s["tau_true"].max_abs, "rms_e_tau_um": s["tau_true"].rms,
+            "p99_e_tau_um": s["tau_true"].p99, "t_max_e_tau_s": s["tau_true"].t_max_s,
+            "sensed_max_abs_e_tau_um": s["tau_sensed"].max_abs, "sensed_rms_e_tau_um": s["tau_sensed"].rms,
+            "max_abs_e_phi_urad": s["phi_true"].max_abs, "peak_force_n": max(self.peak_force_n),
+            "rms_force_n": max(self.rms_force_n), "max_continuous_rms_force_n": max(self.max_continuous_rms_force_n),
+            "saturation_s": self.saturation_s,
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """Flat JSON-ready summary (the keys of ``esu replay --json``).
+
+        With a Monte Carlo the headline numbers (``max_abs_e_tau_um``, ``rms_e_tau_um``, ...) are the
+        medians over the draws, with ``*_p05``/``*_p95`` the 5-95 % band; ``nominal_draw`` holds the
+        single draw the figures show (the model as identified, noise draw 0).
+        """
+        s = self.stats
+        single = self._single()
+        out: dict[str, Any] = {
             "run": self.disturbance.source,
             "verdict": self.verdict.label,
             "failed_checks": list(self.verdict.failed),
-            "max_abs_e_tau_um": s["tau_true"].max_abs,
-            "rms_e_tau_um": s["tau_true"].rms,
-            "p99_e_tau_um": s["tau_true"].p99,
+            "limits": {**self.spec.limits(), "max_risk": self.mc.max_risk if self.mc is not None else None},
+        }
+        if self.mc is not None:
+            out["p_exceed_e_tau"] = self.mc.p_exceed("max |e_tau|") if self.spec.max_abs_e_tau_m is not None else None
+            out["draws"] = self.mc.draws.total
+        for key in ("max_abs_e_tau_um", "rms_e_tau_um", "p99_e_tau_um", "sensed_max_abs_e_tau_um",
+                    "sensed_rms_e_tau_um", "max_abs_e_phi_urad", "peak_force_n", "rms_force_n",
+                    "max_continuous_rms_force_n", "saturation_s"):
+            med, lo, hi = self.band(key)
+            out[key] = med
+            if self.mc is not None:
+                out[f"{key}_p05"], out[f"{key}_p95"] = lo, hi
+        tau_max = out["max_abs_e_tau_um"]
+        out.update({
             "t_max_e_tau_s": s["tau_true"].t_max_s,
-            "max_abs_e_phi_urad": s["phi_true"].max_abs,
             "rms_e_phi_urad": s["phi_true"].rms,
             "p99_e_phi_urad": s["phi_true"].p99,
-            "sensed_max_abs_e_tau_um": s["tau_sensed"].max_abs,
-            "sensed_rms_e_tau_um": s["tau_sensed"].rms,
             "sensed_max_abs_e_phi_urad": s["phi_sensed"].max_abs,
             "unstabilized_max_abs_e_tau_um": s["tau_unstabilized"].max_abs,
             "unstabilized_max_abs_e_phi_urad": s["phi_unstabilized"].max_abs,
-            "reduction_factor": self.reduction_factor,
-            "peak_force_n": max(self.peak_force_n),
+            "reduction_factor": float(s["tau_unstabilized"].max_abs / tau_max) if tau_max and tau_max > 0 else float("inf"),
             "peak_force_lr_n": list(self.peak_force_n),
-            "rms_force_n": max(self.rms_force_n),
             "rms_force_lr_n": list(self.rms_force_n),
-            "max_continuous_rms_force_n": max(self.max_continuous_rms_force_n),
-            "saturation_s": self.saturation_s,
             "sensor_noise_std_um": self.sensor.noise_std_m * 1e6,
+            "sensor_model": self.sensor.to_dict(),
             "sensor_model_source": self.sensor.source,
             "disturbance_from": "reference run (springs blocked)" if self.disturbance.blocked else "free-spring run (Kalman smoother)",
+            "run_identity": self.disturbance.run_identity,
             "settle_s": self.spec.settle_s,
-        }
+            "nominal_draw": {**single, "verdict": (self.single_verdict or self.verdict).label},
+        })
+        if self.mc is not None:
+            out["monte_carlo"] = self.mc.summary()
+        return out
 
 
 def predict(
@@ -100,6 +139,10 @@ def predict(
     spec: Spec | None = None,
     rng: np.random.Generator | None = None,
     setpoint: np.ndarray | None = None,
+    seed: int = 0,
+    draws: Draws | None = DEFAULT_DRAWS,
+    max_risk: float = 0.05,
+    workers: int | None = None,
 ) -> Prediction:
     """Replay ``disturbance`` through ``model`` and the stabilizer of ``config``.
 
@@ -116,7 +159,17 @@ def predict(
     spec : Spec, optional
         Default :class:`Spec` (true max ``|e_tau|`` <= 20 µm, continuous force <= 20 N).
     rng : numpy.random.Generator, optional
-        Sensor-noise draw; default ``numpy.random.default_rng(0)`` (reproducible).
+        Sensor-noise draw; default: noise stream 0 of the run (:func:`replay.seeding.stream_rng` of
+        ``disturbance.run_identity`` and ``seed``), so the draw depends only on the run and the seed.
+    seed : int
+        User seed of the run's random streams (>= 0).
+    draws : Draws or None
+        Monte Carlo draws (:mod:`replay.montecarlo`; default 10 sensor-noise x 5 plant draws, all 50
+        noise draws when the model carries no uncertainty). ``None``: the single draw only, judged alone.
+    max_risk : float
+        The verdict fails a limit when more than this fraction of the draws exceeds it.
+    workers : int, optional
+        Threads for the draws (the numbers do not depend on it).
     setpoint : (N, 2), optional
         ``[tau_d, phi_d]``; zero by default.
     """
@@ -130,8 +183,9 @@ def predict(
             "resample the log or tune the controller for the log's rate"
         )
     matrices = stabilizer_matrices(config)
-    rng = rng if rng is not None else np.random.default_rng(0)
-    sig = run_closed_loop(loop_plant(model, config.fs_hz), matrices, disturbance.w, sensor, rng=rng, setpoint=setpoint)
+    rng = rng if rng is not None else stream_rng(disturbance.run_identity, seed, "noise", 0)
+    plant = loop_plant(model, config.fs_hz)
+    sig = run_closed_loop(plant, matrices, disturbance.w, sensor, rng=rng, setpoint=setpoint)
     # t is increasing: the evaluated span t >= settle_s is a suffix, taken as views (no copies);
     # each DOF's column made contiguous once
     i0 = int(np.searchsorted(sig.t, spec.settle_s, side="left"))
@@ -159,6 +213,11 @@ def predict(
     dt = 1.0 / config.fs_hz
     sat = sig.saturated[i0:]
     tau_max = stats["tau_true"].max_abs
+    single = verdict(spec, t, np.c_[e_true[0], e_true[1]], cont, sat)
+    mc = None
+    if draws is not None:
+        mc = monte_carlo(disturbance, model, matrices, sensor, spec, draws=draws, seed=seed, max_risk=max_risk,
+                         setpoint=setpoint, workers=workers, plant=plant)
     return Prediction(
         disturbance=disturbance,
         signals=sig,
@@ -170,5 +229,7 @@ def predict(
         max_continuous_rms_force_n=(float(cont[:, 0].max()), float(cont[:, 1].max())),
         saturation_s=float(sat.sum() * dt),
         reduction_factor=float(stats["tau_unstabilized"].max_abs / tau_max) if tau_max > 0 else float("inf"),
-        verdict=verdict(spec, t, np.c_[e_true[0], e_true[1]], cont, sat),
+        verdict=single if mc is None else risk_verdict(mc),
+        mc=mc,
+        single_verdict=single,
     )

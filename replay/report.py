@@ -17,11 +17,12 @@ from typing import Any, Callable, Sequence
 
 from esu.core.dofs import DOFS
 from replay.errors import ReplayError
+from replay.metrics import fmt_num
 from replay.figures import bode_figure, error_time_figure, model_figure, spectra_figure
 from replay.predict import Prediction
 from replay.validation import Validation
 
-__all__ = ["RunResult", "write_report", "verdict_rows", "verdict_text", "VERDICT_COLUMNS"]
+__all__ = ["RunResult", "write_report", "verdict_rows", "verdict_text", "limits_text", "VERDICT_COLUMNS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,7 +45,10 @@ class RunResult:
 VERDICT_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("run", "run", "s"),
     ("verdict", "verdict", "s"),
-    ("max_abs_e_tau_um", "max |e_tau| true [µm]", ".2f"),
+    ("max_abs_e_tau_um", "max |e_tau| true, median [µm]", ".2f"),
+    ("max_abs_e_tau_um_p05", "5 % [µm]", ".2f"),
+    ("max_abs_e_tau_um_p95", "95 % [µm]", ".2f"),
+    ("p_exceed_e_tau", "P(> limit)", ".2f"),
     ("rms_e_tau_um", "RMS e_tau [µm]", ".2f"),
     ("p99_e_tau_um", "p99 |e_tau| [µm]", ".2f"),
     ("sensed_max_abs_e_tau_um", "max |e_tau| sensed [µm]", ".2f"),
@@ -86,6 +90,25 @@ def verdict_text(runs: Sequence[RunResult]) -> str:
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)]
     line = lambda cells: "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(cells, widths)))  # noqa: E731
     return "\n".join([line(head), line(["-" * w for w in widths])] + [line(r) for r in rows])
+
+
+def limits_text(p: Prediction) -> str:
+    """The limits a prediction was judged against, as a person reads them."""
+    sp = p.spec
+    parts = []
+    if sp.max_abs_e_tau_m is not None:
+        parts.append(f"max |e_tau| <= {fmt_num(sp.max_abs_e_tau_m * 1e6)} µm")
+    if sp.max_abs_e_phi_rad is not None:
+        parts.append(f"max |e_phi| <= {fmt_num(sp.max_abs_e_phi_rad * 1e6)} µrad")
+    if sp.rms_force_n is not None:
+        parts.append(f"continuous RMS force <= {fmt_num(sp.rms_force_n)} N")
+    if sp.max_saturation_s is not None:
+        parts.append(f"time in saturation <= {fmt_num(sp.max_saturation_s)} s")
+    text = "limits: " + ", ".join(parts or ["none"])
+    if p.mc is not None:
+        text += (f"; a limit fails when more than {fmt_num(p.mc.max_risk)} of the {p.mc.draws.total} draws "
+                 f"({p.mc.draws.label()}) exceed it")
+    return text
 
 
 def _slug(name: str) -> str:
@@ -196,11 +219,11 @@ def write_report(
     fails = [(r.name, c) for r in runs for c in r.prediction.verdict.failed]
     if fails:
         parts.append("<ul>" + "".join(f"<li>{e(n)}: {e(c)}</li>" for n, c in fails) + "</ul>")
-    spec = runs[0].prediction.spec if runs else None
-    if spec is not None:
-        parts.append(f"<p class='note'>spec: {e(spec.to_json())}; statistics after t = {spec.settle_s} s. "
-                     "'true' is the tool's true error in the model; 'sensed' is what the sensors would show "
-                     "(sensor noise model included).</p>")
+    if runs:
+        parts.append(f"<p class='note'>{e(limits_text(runs[0].prediction))}; statistics after t = "
+                     f"{runs[0].prediction.spec.settle_s} s. 'true' is the tool's true error in the model; 'sensed' "
+                     "is what the sensors would show (sensor noise model included). Numbers are medians over the "
+                     "draws with their 5-95 % band.</p>")
     for r in runs:
         say(f"report: figures of {r.name}")
         slug = _slug(r.name)

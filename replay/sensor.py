@@ -16,6 +16,7 @@ The slow part matters most: the stabilizer follows it, so it moves the true tool
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -42,6 +43,15 @@ def _standard_normals(rng: np.random.Generator, n_samples: int) -> np.ndarray:
     out = np.empty((n_samples, 2))
     standard_normal_fill(rng, out)
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _ar_gain(ar: tuple[float, ...]) -> float:
+    """``sqrt(sum h_k^2)`` of the AR(p) filter ``1 / (1 - a_1 z^-1 - ... - a_p z^-p)`` (unit-variance input)."""
+    imp = np.zeros(4096)
+    imp[0] = 1.0
+    h = scipy.signal.lfilter([1.0], np.r_[1.0, -np.asarray(ar)], imp)
+    return math.sqrt(float(np.dot(h, h)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,14 +142,14 @@ class SensorModel:
 
     # -- noise --------------------------------------------------------------------------
     def innovation_std(self) -> float:
-        """``sigma_e`` so that the AR process has standard deviation ``noise_std_m``."""
+        """``sigma_e`` so that the AR process has standard deviation ``noise_std_m``.
+
+        ``var(n) = sigma_e^2 sum_k h_k^2`` with ``h`` the AR filter's impulse response (4096 samples;
+        computed once per model).
+        """
         if not self.noise_ar:
             return self.noise_std_m
-        # unit-variance driving noise -> process variance from the impulse response energy
-        a = np.r_[1.0, -np.asarray(self.noise_ar)]
-        _, h = scipy.signal.dimpulse((np.array([1.0]), a, 1.0), n=4096)
-        gain2 = float(np.sum(np.asarray(h[0]).ravel() ** 2))
-        return self.noise_std_m / math.sqrt(gain2)
+        return self.noise_std_m / _ar_gain(self.noise_ar)
 
     def draw(self, n_samples: int, rng: np.random.Generator, fs_hz: float = DEFAULT_FS_HZ) -> "NoiseDraw":
         """The random numbers of one noise draw of both sensors (see :class:`NoiseDraw`).

@@ -52,7 +52,7 @@ class Validation:
     ----------
     measured_run : str
     predicted_true, predicted_sensed : ErrorStats
-        ``e_tau`` of the prediction [µm].
+        ``e_tau`` of the prediction [µm]; with a Monte Carlo the medians over the draws.
     measured_sensed : ErrorStats
         ``e_tau`` as the measured run's sensors show it [µm].
     truth : ErrorStats or None
@@ -60,6 +60,7 @@ class Validation:
     estimated : ErrorStats or None
         The measured run's true ``e_tau`` as the Kalman smoother estimates it from its sensors and
         currents (the comparison a rig without truth can make) [µm].
+    predicted_band : (median, 5 %, 95 %) of the predicted max ``|e_tau|`` [µm], or None (one draw).
     f_hz : (M,) and the PSDs [m^2/Hz] of each error: ``psd_predicted_true``, ``psd_predicted_sensed``,
         ``psd_measured_sensed``, ``psd_truth`` (or None).
     """
@@ -80,6 +81,14 @@ class Validation:
     e_truth: np.ndarray | None
     t_estimated: np.ndarray | None = None
     e_estimated: np.ndarray | None = None
+    predicted_band: tuple[float, float, float] | None = None
+
+    @property
+    def truth_in_band(self) -> bool | None:
+        """The truth's max ``|e_tau|`` inside the predicted 5-95 % band (None without truth or band)."""
+        if self.truth is None or self.predicted_band is None:
+            return None
+        return self.predicted_band[1] <= self.truth.max_abs <= self.predicted_band[2]
 
     @property
     def deviation_um(self) -> float | None:
@@ -124,6 +133,7 @@ class Validation:
                 "prediction_deviation_percent": 100.0 * self.deviation_um / self.truth.max_abs if self.truth.max_abs else None,
                 "tolerance_um": tolerance_um(self.truth.max_abs),
                 "within_tolerance": self.within_tolerance,
+                "truth_in_band": self.truth_in_band,
             })
         return out
 
@@ -172,10 +182,16 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
     _, p_ps = error_psd(e_ps, fs)
     _, p_ms = error_psd(e_meas[keep], fs)
     p_tr = error_psd(e_truth, fs)[1] if e_truth is not None else None
+    pt, ps, band = prediction.stats["tau_true"], prediction.stats["tau_sensed"], None
+    if prediction.mc is not None:  # the medians over the draws (p99 sensed and t_max from the nominal draw)
+        band = prediction.band("max_abs_e_tau_um")
+        pt = ErrorStats(band[0], prediction.band("rms_e_tau_um")[0], prediction.band("p99_e_tau_um")[0], pt.t_max_s)
+        ps = ErrorStats(prediction.band("sensed_max_abs_e_tau_um")[0], prediction.band("sensed_rms_e_tau_um")[0],
+                        ps.p99, ps.t_max_s)
     return Validation(
         measured_run=name,
-        predicted_true=prediction.stats["tau_true"],
-        predicted_sensed=prediction.stats["tau_sensed"],
+        predicted_true=pt,
+        predicted_sensed=ps,
         measured_sensed=error_stats(t[keep], e_meas[keep]),
         truth=truth_stats,
         estimated=est_stats,
@@ -189,4 +205,5 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
         e_truth=e_truth,
         t_estimated=te,
         e_estimated=e_est,
+        predicted_band=band,
     )

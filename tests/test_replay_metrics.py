@@ -134,4 +134,4 @@ def test_predict_statistics_equal_plain_numpy_on_the_signals(with_setpoint):
     np.testing.assert_allclose(p.max_continuous_rms_force_n, np.sqrt(s.p_thermal[keep]).max(axis=0), rtol=1e-12)
     assert p.saturation_s == pytest.approx(s.saturated[keep].sum() / FS, rel=1e-12)
     ref = verdict(spec, s.t[keep], e, np.sqrt(s.p_thermal[keep]), s.saturated[keep])
-    assert p.verdict == ref and not p.verdict.passed
+    assert p.single_verdict == ref and not p.single_verdict.passed

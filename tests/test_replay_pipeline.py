@@ -58,17 +58,74 @@ def test_replay_predicts_simulator_truth_within_tolerance(sim_logs, model_and_co
     assert s["verdict"] == "pass" and s["reduction_factor"] > 50
 
 
-def test_validate_identifies_tunes_replays_and_compares(sim_logs, tmp_path, capsys):
-    rc = main(["validate", *(str(p) for p in sim_logs.values()), "--report", "", "--json"])
-    assert rc == 0
-    rows = json.loads(capsys.readouterr().out)
+@pytest.fixture(scope="module")
+def validate_rows(sim_logs):
+    """``esu validate IDENT REF STAB --json`` (exit code, rows)."""
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(["validate", *(str(p) for p in sim_logs.values()), "--report", "", "--json"])
+    return rc, json.loads(buf.getvalue())
+
+
+def test_validate_identifies_tunes_replays_and_compares(validate_rows):
+    rc, rows = validate_rows
+    assert rc == 0  # every run passes at 20 µm (exit code of the verdict)
     names = [r["run"] for r in rows]
     assert any(n.endswith("-> measured controller") for n in names)
     assert any(n.endswith("-> tuned controller") for n in names)
     assert all(r["model"].startswith("identified from") for r in rows)
     for r in rows:
+        assert r["verdict"] == "pass" and r["limits"]["max_abs_e_tau_um"] == 20.0 and r["draws"] == 50
+        assert r["toolkit_version"] and len(r["inputs"]) == 3
         if "truth_max_abs_e_tau_um" in r:  # identified model + measured controller vs the truth
             assert abs(r["prediction_deviation_um"]) <= max(0.2 * r["truth_max_abs_e_tau_um"], 3.0), r["run"]
+
+
+def _numbers(row):
+    """The predicted numbers of a summary row (names, paths and the run's label left out)."""
+    drop = {"run", "model", "inputs", "toolkit_version", "measured_run"}
+    return {k: v for k, v in row.items() if k not in drop}
+
+
+def test_same_run_gives_bit_identical_numbers_in_replay_and_validate_in_any_order(sim_logs, validate_rows, tmp_path,
+                                                                                 capsys):
+    """The draws derive from each run's content and the seed: validate on the files in another order
+    and together with another pair (what esu demo does), and esu replay on the one run with the same
+    model and controller, give the same numbers to the last bit."""
+    import datasets
+    from logging_io import read_log
+    from replay.pipeline import NamedLog, identify_model
+
+    _, rows_a = validate_rows
+    extra = [str(datasets.path("push_reference")), str(datasets.path("push_stabilized"))]
+    files = [str(sim_logs["horizontal_1mps_stabilized"]), extra[0], str(sim_logs["ident_open_pose_b"]),
+             str(sim_logs["horizontal_1mps_reference"]), extra[1]]
+    rc = main(["validate", *files, "--report", "", "--json"])
+    rows_b = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    by_name_b = {r["run"]: r for r in rows_b}
+    assert len(rows_b) == len(rows_a) + 3
+    for r in rows_a:
+        assert _numbers(by_name_b[r["run"]]) == _numbers(r), r["run"]
+    # esu replay of the reference run under the measured controller, with the model validate identified
+    ident = sim_logs["ident_open_pose_b"]
+    model, _ = identify_model([NamedLog(str(ident), read_log(ident))])
+    stab = read_log(sim_logs["horizontal_1mps_stabilized"])
+    (tmp_path / "model.json").write_text(model.to_json())
+    (tmp_path / "ctrl.json").write_text(json.dumps(stab.config["controller"]))
+    ref = str(sim_logs["horizontal_1mps_reference"])
+    rc = main(["replay", ref, "--model", str(tmp_path / "model.json"), "--controller", str(tmp_path / "ctrl.json"),
+               "--json"])
+    single = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    row = next(r for r in rows_a if r["run"] == f"{ref} -> measured controller")
+    keys = [k for k in single if k.startswith(("max_abs", "rms_", "p99_", "sensed_", "peak_force", "p_exceed"))]
+    assert len(keys) > 20
+    assert {k: single[k] for k in keys} == {k: row[k] for k in keys}
+    assert single["monte_carlo"] == row["monte_carlo"] and single["nominal_draw"] == row["nominal_draw"]
 
 
 def test_report_escapes_strings_from_logs(tmp_path):

@@ -14,8 +14,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import datasets
     from replay.errors import ReplayDataError
-    from replay.files import load_spec
     from replay.pipeline import NamedLog, run_pipeline
+    from replay.record import input_record
+
+    from esu.cli.cmd_validate import pipeline_options
 
     say = timed_progress()
     infos = datasets.list()
@@ -26,7 +28,8 @@ def run(args: argparse.Namespace) -> int:
     for info in infos:
         say(f"loading dataset {info.name}")
         logs.append(NamedLog(info.name, datasets.load(info.name)))
-    spec = load_spec(args.spec) if args.spec else None
+    opts = pipeline_options(args)
     # the plant of the middle pose (b) of the path; esu validate would identify every run and keep the best fit
-    result = run_pipeline(logs, spec=spec, seed=args.seed, progress=say, ident_names=["ident_open_pose_b"])
-    return finish(result, args, "ESU demo: shipped datasets", say)
+    result = run_pipeline(logs, progress=say, ident_names=["ident_open_pose_b"], **opts)
+    record = input_record([("log", info.path) for info in infos])
+    return finish(result, args, "ESU demo: shipped datasets", say, record)

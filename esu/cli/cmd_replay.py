@@ -1,4 +1,8 @@
-"""``esu replay``: predict the tool's tracking error by replaying a logged run."""
+"""``esu replay``: predict the tool's tracking error by replaying a logged run.
+
+Exit code 0: pass; 1: fail (a limit is exceeded with more than ``--max-risk`` probability over the
+draws); 2: bad input.
+"""
 
 from __future__ import annotations
 
@@ -8,41 +12,39 @@ from esu.cli._common import print_json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from esu.cli.cmd_validate import add_verdict_arguments
+
     parser.add_argument("log", help="reference run (springs blocked) or stabilized run to replay (MCAP)")
     parser.add_argument("--model", required=True, help="plant model JSON (esu identify -o model.json)")
     parser.add_argument("--controller", required=True, help="controller JSON (esu tune -o controller.json)")
     parser.add_argument("--measured", help="a measured stabilized run of the same trajectory to compare with")
     parser.add_argument("--report", metavar="DIR", help="write report.html and the PNGs into DIR")
-    parser.add_argument("--spec", help="spec JSON (replay.Spec); default: max true |e_tau| <= 20 µm, RMS force <= 20 N")
-    parser.add_argument("--max-e-tau-um", type=float, help="override the spec's limit on max true |e_tau| [µm]")
     parser.add_argument("--sensor", help="sensor model JSON (replay.SensorModel, e.g. the sensor_model.json of an "
                         "earlier --report on a reference run); default: estimated from LOG")
     parser.add_argument("--sensor-delay-samples", type=int, help="sensor delay in samples (default: 0)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the sensor-noise draw (default 0)")
+    add_verdict_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    import numpy as np
-
     from logging_io import read_log
     from replay.disturbance import disturbance_from_log
-    from replay.files import load_controller, load_model, load_sensor, load_spec
-    from replay.metrics import Spec
+    from replay.files import load_controller, load_model, load_sensor
+    from replay.montecarlo import DEFAULT_DRAWS, Draws
     from replay.predict import predict
+    from replay.record import input_record
     from replay.report import RunResult, verdict_text, write_report
     from replay.validation import validate_prediction
 
-    from esu.cli.cmd_validate import timed_progress
+    from esu.cli.cmd_validate import report_verdict, spec_from_args, timed_progress
 
     progress = timed_progress()
     model = load_model(args.model)
     config = load_controller(args.controller)
-    spec = load_spec(args.spec) if args.spec else Spec()
-    if args.max_e_tau_um is not None:
-        spec = dataclasses.replace(spec, max_abs_e_tau_m=args.max_e_tau_um * 1e-6)
+    spec = spec_from_args(args)
+    draws = Draws.parse(args.draws) if args.draws else DEFAULT_DRAWS
     progress(f"reading {args.log}")
     log = read_log(args.log)
     given = load_sensor(args.sensor) if args.sensor else None
@@ -50,23 +52,25 @@ def run(args: argparse.Namespace) -> int:
     sensor = dist.sensor
     if args.sensor_delay_samples is not None:
         sensor = dataclasses.replace(sensor, delay_samples=args.sensor_delay_samples)
-    progress("replaying through plant, stabilizer and sensor model")
-    pred = predict(dist, model, config, sensor=sensor, spec=spec, rng=np.random.default_rng(args.seed))
+    progress(f"replaying through plant, stabilizer and sensor model ({draws.total} draws)")
+    pred = predict(dist, model, config, sensor=sensor, spec=spec, seed=args.seed, max_risk=args.max_risk, draws=draws)
     val = None
     if args.measured:
         progress(f"reading {args.measured}")
         val = validate_prediction(pred, read_log(args.measured), name=str(args.measured))
     result = RunResult(str(args.log), pred, val)
+    record = input_record({"log": args.log, "model": args.model, "controller": args.controller,
+                           "measured": args.measured, "sensor": args.sensor, "spec": args.spec})
     if args.report:
         path = write_report(args.report, [result], model, config, model_label=str(args.model), progress=progress)
         (path.parent / "sensor_model.json").write_text(sensor.to_json(), encoding="utf-8")
         progress(f"report: {path} (and sensor_model.json)")
     if args.json:
-        print_json(result.summary())
+        print_json({**result.summary(), **record})
     else:
         s = result.summary()
         print(f"verdict: {s['verdict']}")
         for c in pred.verdict.checks:
             print(f"  {c.describe()}")
         print(verdict_text([result]))
-    return 0
+    return report_verdict("replay", [result])
