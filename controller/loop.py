@@ -365,6 +365,28 @@ def _closed_A(plant_u_to_y: StateSpaceArrays, ctrl: StateSpaceArrays) -> np.ndar
     return A
 
 
+def _closed_loop(plant_u_to_y: StateSpaceArrays, ctrl: StateSpaceArrays):
+    """:func:`_closed_A`'s loop with measurement noise ``n`` as input (the controller reads ``y + n``) and
+    ``y`` as output: ``(A, B, C, D)``, states ``[xg, xc]``."""
+    G = plant_u_to_y
+    A = _closed_A(G, ctrl)
+    By, Dy, Dg = ctrl.B[:, 1:2], ctrl.D[0, 1], G.D[0, 0]
+    k = 1.0 - Dy * Dg
+    # u = (Cc xc + Dy Cg xg + Dy n) / k;  y = Cg xg + Dg u;  xc' = Ac xc + By (y + n)
+    ku_n = Dy / k
+    B = np.vstack([G.B * ku_n, By * (Dg * ku_n + 1.0)])
+    C = np.hstack([G.C + Dg * Dy * G.C / k, Dg * ctrl.C / k])
+    return A, B, C, np.array([[Dg * ku_n]])
+
+
+def _sampled_loop(spec: LoopSpec) -> tuple[StateSpaceArrays, StateSpaceArrays]:
+    """The sampled plant with the computation delay in front and the minimal discrete controller."""
+    G = discrete_plant(spec.plant, spec.fs_hz)
+    if spec.delay_samples:
+        G = _series(_shift_register(spec.delay_samples, G.dt), G)
+    return G, _minimal(discretize_dof(spec.params, spec.fs_hz, spec.method), spec.params)
+
+
 def _minimal(ctrl: StateSpaceArrays, p: DofControllerParams) -> StateSpaceArrays:
     """Drop the integrator when ``ki == 0`` and the PPF states when ``g == 0`` (both uncontrollable
     then, and the integrator's pole at s = 0 / z = 1 would read as 'not stable')."""
@@ -375,11 +397,7 @@ def _minimal(ctrl: StateSpaceArrays, p: DofControllerParams) -> StateSpaceArrays
 def closed_loop_poles(spec: LoopSpec, *, pade_order: int = 3) -> ClosedLoopPoles:
     """Closed-loop poles, continuous (delays as Pade approximants of ``pade_order``) or discrete (exact)."""
     if spec.discrete:
-        G = discrete_plant(spec.plant, spec.fs_hz)
-        if spec.delay_samples:
-            G = _series(_shift_register(spec.delay_samples, G.dt), G)
-        ctrl = _minimal(discretize_dof(spec.params, spec.fs_hz, spec.method), spec.params)
-        A = _closed_A(G, ctrl)
+        A = _closed_A(*_sampled_loop(spec))
         z = np.linalg.eigvals(A)
         nz = np.abs(z) > 1e-300
         s = np.full(z.shape, -np.inf + 0j)
@@ -405,14 +423,21 @@ def noise_rms_gain(spec: LoopSpec, n_grid: int = 200_001) -> float:
     """Error RMS per RMS of white measurement noise on the DOF: ``||T||_2`` of the sampled loop.
 
     ``e = T n`` (module docstring); for white noise of standard deviation ``sigma`` per sample,
-    ``std(e) = sigma sqrt((1/pi) int_0^pi |T(e^{j theta})|^2 d theta)`` (Parseval), integrated with
-    Simpson's rule on ``n_grid`` uniform points up to Nyquist. Only for discrete loops. (Each
-    sensor's noise ``sigma_x`` gives ``sigma_x / sqrt(2)`` on tau and ``sqrt(2) sigma_x / d`` on phi.)
+    ``std(e) = sigma ||T||_2`` with ``||T||_2^2 = (1/pi) int_0^pi |T(e^{j theta})|^2 d theta`` (Parseval).
+    A stable loop gives it exactly, from the discrete Lyapunov equation of the closed loop with the
+    noise as input; for an unstable loop (no RMS exists) the integral is evaluated with Simpson's rule
+    on ``n_grid`` uniform points up to Nyquist. Only for discrete loops. (Each sensor's noise
+    ``sigma_x`` gives ``sigma_x / sqrt(2)`` on tau and ``sqrt(2) sigma_x / d`` on phi.)
     """
     import scipy.integrate
+    import scipy.linalg
 
     if not spec.discrete:
         raise AnalysisError("noise_rms_gain needs the sampled loop (fs_hz set): white noise has no continuous H2 here")
+    A, B, C, D = _closed_loop(*_sampled_loop(spec))
+    if np.all(np.abs(np.linalg.eigvals(A)) < 1.0):
+        W = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
+        return float(math.sqrt(float((C @ W @ C.T + D @ D.T)[0, 0])))
     nyq = spec.fs_hz / 2.0
     f = np.linspace(0.0, nyq, n_grid)
     f[0] = 1e-9 * nyq  # the integrator makes L infinite at 0 Hz (T = 1 there)

@@ -21,8 +21,12 @@ conditionally stable loop must also stand a gain reduction of ``min_gain_reducti
 
 The search vectorises over (rho, f_i) for each (f_t, nu, zeta_c): loop responses come from the
 controller's unit-gain discretization scaled by the gains (every part of the controller is
-linear in kp, ki, g), stability from batched eigenvalues of the closed-loop state matrix. The
-best candidates are refined by a small pattern search and verified by :func:`controller.margins`.
+linear in kp, ki, g). The objective of every grid design is evaluated first, on the band's
+frequencies only; the designs are then taken in order of it, and only those reached get the grid
+margin checks (in blocks, on the margin grid), stability (batched eigenvalues of the closed-loop
+state matrices) and the exact check, until one passes: the same design as evaluating the whole grid
+first (``LoopSearch.evaluate``), at a fraction of the work. The chosen design is refined by a small
+pattern search and verified by :func:`controller.margins`.
 """
 
 from __future__ import annotations
@@ -40,7 +44,8 @@ from controller.loop import LoopSpec, _closed_A, _series, _shift_register, _tran
 from controller.response import PlantLike, discrete_plant, ss_response
 from sysid.model import DofModel, StateSpaceArrays
 
-__all__ = ["robot_band_hz", "band_weights", "robot_attenuation", "DesignPoint", "LoopSearch", "with_extra_delay", "search_design"]
+__all__ = ["robot_band_hz", "band_weights", "robot_attenuation", "DesignPoint", "LoopSearch", "with_extra_delay", "search_design",
+           "search_design_reference"]
 
 
 def robot_band_hz(plant: PlantLike, default: tuple[float, float] = (12.0, 18.0)) -> tuple[float, float]:
@@ -201,32 +206,81 @@ class LoopSearch:
         """Grid check of |PM| >= min at every gain crossover and, at every phase crossover, a gain-increase
         margin >= ``min_gm`` or a gain-reduction margin <= ``1 / min_gr``.
 
-        ``L`` has shape (a, b, n); crossovers are located between grid points and interpolated linearly.
+        ``L`` has shape (..., n) (frequency last); crossovers are located between grid points and
+        interpolated linearly. Returns a bool array of the leading shape.
         """
         ok = np.ones(L.shape[:-1], dtype=bool)
         m = np.abs(L) - 1.0
         # gain crossovers |L| = 1: PM = |angle(-L)| there
-        i, j, n = np.nonzero(m[..., :-1] * m[..., 1:] < 0)
-        t = m[i, j, n] / (m[i, j, n] - m[i, j, n + 1])
-        Lc = L[i, j, n] + t * (L[i, j, n + 1] - L[i, j, n])
+        *lead, n = np.nonzero(m[..., :-1] * m[..., 1:] < 0)
+        t = m[(*lead, n)] / (m[(*lead, n)] - m[(*lead, n + 1)])
+        Lc = L[(*lead, n)] + t * (L[(*lead, n + 1)] - L[(*lead, n)])
         bad = np.abs(np.angle(-Lc)) < self.min_pm
-        ok[i[bad], j[bad]] = False
+        ok[tuple(ix[bad] for ix in lead)] = False
         # phase crossovers Im L = 0 with Re L < 0: GM = -1 / Re L
         im = L.imag
-        i, j, n = np.nonzero(im[..., :-1] * im[..., 1:] < 0)
-        t = im[i, j, n] / (im[i, j, n] - im[i, j, n + 1])
-        re = L.real[i, j, n] + t * (L.real[i, j, n + 1] - L.real[i, j, n])
+        *lead, n = np.nonzero(im[..., :-1] * im[..., 1:] < 0)
+        t = im[(*lead, n)] / (im[(*lead, n)] - im[(*lead, n + 1)])
+        re = L.real[(*lead, n)] + t * (L.real[(*lead, n + 1)] - L.real[(*lead, n)])
         neg = re < 0
         gm = -1.0 / re[neg]
         # a gain increase must be >= min_gm, a gain reduction (conditional stability) <= 1 / min_gr
         bad = np.where(gm >= 1.0, np.log(gm) < math.log(self.min_gm), -np.log(gm) < math.log(self.min_gr))
-        ok[i[neg][bad], j[neg][bad]] = False
+        ok[tuple(ix[neg][bad] for ix in lead)] = False
         return ok
+
+    def band_cost(self, kp: float, wc: float, zc: float, rho: np.ndarray, f_i: np.ndarray, k: float) -> np.ndarray:
+        """The objective of the gain grid ``rho x f_i`` (shapes (a,), (b,)) without the margin checks: (a, b).
+
+        Equals :meth:`evaluate`'s cost wherever its grid margin checks pass (the same operations on
+        the band's part of the frequency grid only); :func:`search_design` orders the grid by it
+        and checks the margins (:meth:`margin_check`) only of the candidates it reaches.
+        """
+        rho = np.asarray(rho, dtype=float)[:, None, None]
+        f_i = np.asarray(f_i, dtype=float)[None, :, None]
+        _, Cu = self.unit_ppf(wc, zc)
+        g = rho * (k + kp) * wc**2
+        ki = kp * 2 * math.pi * f_i
+        Hb = kp + ki * self.I_of[self.n_m:] - g * Cu[self.n_m:]
+        Te = np.abs(self.Tp_b / (1.0 + Hb * self.Pn_b))
+        return (Te * self.w_b).max(axis=-1)
+
+    def margin_check(self, kp: float, wc: float, zc: float, rho: np.ndarray, f_i: np.ndarray,
+                     k: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`evaluate`'s grid margin checks for candidates ``(rho[c], f_i[c])`` (shapes (c,)).
+
+        Returns ``ok (c,)`` (grid GM/PM and modulus margin pass on every plant) and ``mm (c,)``
+        (smallest grid modulus margin over the plants), element for element as :meth:`evaluate`.
+        """
+        rho = np.asarray(rho, dtype=float)[:, None]
+        f_i = np.asarray(f_i, dtype=float)[:, None]
+        _, Cu = self.unit_ppf(wc, zc)
+        g = rho * (k + kp) * wc**2
+        ki = kp * 2 * math.pi * f_i
+        Hm = kp + ki * self.I_of[:self.n_m] - g * Cu[:self.n_m]
+        mm = np.full(Hm.shape[:1], np.inf)
+        ok = np.ones(Hm.shape[:1], dtype=bool)
+        for P in self.Pn_m:
+            L = Hm * P
+            mm = np.minimum(mm, np.abs(1.0 + L).min(axis=-1))
+            ok &= self._gm_pm_ok(L)
+        return ok & (mm >= self.min_mm), mm
 
     def stable(self, p: DofControllerParams) -> bool:
         """Closed loop stable on every plant (eigenvalues of the sampled closed-loop state matrix)."""
-        ss = self.controller_ss(p.kp, p.ki, p.g, p.omega_c, p.zeta_c)
-        return all(bool(np.all(np.abs(np.linalg.eigvals(_closed_A(G, ss))) < 1.0)) for G in self.G)
+        return bool(self.stable_many([p])[0])
+
+    def stable_many(self, params: Sequence[DofControllerParams]) -> np.ndarray:
+        """:meth:`stable` of several gain sets at once (one batched eigenvalue call per plant); shape (c,)."""
+        ctrls = [self.controller_ss(p.kp, p.ki, p.g, p.omega_c, p.zeta_c) for p in params]
+        ok = np.ones(len(ctrls), dtype=bool)
+        for G in self.G:
+            if not ok.any():
+                break
+            idx = np.nonzero(ok)[0]
+            A = np.stack([_closed_A(G, ctrls[i]) for i in idx])
+            ok[idx] = np.all(np.abs(np.linalg.eigvals(A)) < 1.0, axis=-1)
+        return ok
 
     def figures(self, p: DofControllerParams, k: float) -> tuple[float, float, float]:
         """``(cost, grid modulus margin, robot-band attenuation)`` of one gain set (inf cost: grid margins fail)."""
@@ -241,6 +295,20 @@ def _params(kp: float, k: float, wc: float, zc: float, rho: float, f_i: float) -
     return DofControllerParams(kp=kp, ki=kp * 2 * math.pi * f_i, g=rho * (k + kp) * wc**2, omega_c=wc, zeta_c=zc)
 
 
+def _grid_combos(ls: LoopSearch, p_gains: dict[float, tuple[float, float]], nus: Sequence[float],
+                 zetas: Sequence[float]) -> list[tuple[float, float, float, float, float, float]]:
+    """``(f_t, kp, f_res, nu, zeta_c, omega_c)`` of the grid, in search order; PPF frequencies at or
+    above 0.9 Nyquist are left out."""
+    out = []
+    for f_t, (kp, f_res) in p_gains.items():
+        for nu in nus:
+            for zc in zetas:
+                wc = 2 * math.pi * f_res * nu
+                if wc * ls.dt < 0.9 * math.pi:
+                    out.append((f_t, kp, f_res, nu, zc, wc))
+    return out
+
+
 def search_design(
     ls: LoopSearch,
     k: float,
@@ -251,6 +319,7 @@ def search_design(
     f_is: np.ndarray,
     verify: Callable[[DofControllerParams], bool],
     max_verified: int = 40,
+    block: int = 256,
 ) -> tuple[DesignPoint | None, int]:
     """Grid search, then pattern-search refinement, of the least-cost design that ``verify`` accepts.
 
@@ -267,40 +336,87 @@ def search_design(
         PPF ratios and integral corners [Hz] to try.
     verify : callable
         Exact acceptance test of a gain set (stability and margins on every plant).
+    max_verified : int
+        Stable candidates given to ``verify`` before giving up.
+    block : int
+        Candidates whose grid margins are checked at once (in order of their objective).
 
     Returns
     -------
     (DesignPoint or None, number of candidates evaluated on the grid)
     """
-    cands = []
-    n_eval = 0
-    for f_t, (kp, f_res) in p_gains.items():
-        for nu in nus:
-            for zc in zetas:
-                wc = 2 * math.pi * f_res * nu
-                if wc * ls.dt >= 0.9 * math.pi:
-                    continue
-                cost, mm, _ = ls.evaluate(kp, wc, zc, rhos, f_is, k)
-                n_eval += cost.size
-                for i, j in np.argwhere(np.isfinite(cost)):
-                    cands.append((float(cost[i, j]), f_t, kp, f_res, nu, zc, float(rhos[i]), float(f_is[j]), float(mm[i, j])))
-    cands.sort(key=lambda c: c[0])
+    # the objective of every grid design first (cheap: the band's frequencies only) ...
+    combos = _grid_combos(ls, p_gains, nus, zetas)
+    costs = [ls.band_cost(kp, wc, zc, rhos, f_is, k).ravel() for _, kp, _, _, zc, wc in combos]
+    n_eval = sum(c.size for c in costs)
+    if not costs:
+        return None, 0
+    cost = np.concatenate(costs)
+    per = rhos.size * f_is.size
+    order = np.argsort(cost, kind="stable")  # grid order among equal costs, as a stable sort of the list
+    order = order[np.isfinite(cost[order])]
+    # ... then, in that order, the grid margins (in blocks), stability and the exact check
     best = None
     n_checked = 0
-    for c in cands:
-        cost, f_t, kp, f_res, nu, zc, rho, f_i, mm = c
-        p = _params(kp, k, 2 * math.pi * f_res * nu, zc, rho, f_i)
-        if not ls.stable(p):
-            continue
-        n_checked += 1
-        if verify(p):
-            best = DesignPoint(p, f_t, nu, rho, f_i, cost, mm)
-            break
-        if n_checked >= max_verified:
+    for start in range(0, order.size, block):
+        idx = order[start:start + block]
+        ok = np.zeros(idx.size, dtype=bool)
+        mm = np.zeros(idx.size)
+        for c in np.unique(idx // per):
+            sel = np.nonzero(idx // per == c)[0]
+            i, j = np.divmod(idx[sel] % per, f_is.size)
+            f_t, kp, f_res, nu, zc, wc = combos[c]
+            ok[sel], mm[sel] = ls.margin_check(kp, wc, zc, rhos[i], f_is[j], k)
+        passed = np.nonzero(ok)[0]
+        found = []
+        for n_c in passed:
+            c, (i, j) = idx[n_c] // per, divmod(idx[n_c] % per, f_is.size)
+            f_t, kp, f_res, nu, zc, wc = combos[c]
+            found.append((n_c, f_t, nu, int(i), int(j), _params(kp, k, 2 * math.pi * f_res * nu, zc,
+                                                                 float(rhos[i]), float(f_is[j]))))
+        stable = ls.stable_many([f[-1] for f in found]) if found else np.zeros(0, dtype=bool)
+        for (n_c, f_t, nu, i, j, p), is_stable in zip(found, stable):
+            if not is_stable:
+                continue
+            n_checked += 1
+            if verify(p):
+                best = DesignPoint(p, f_t, nu, float(rhos[i]), float(f_is[j]), float(cost[idx[n_c]]), float(mm[n_c]))
+                break
+            if n_checked >= max_verified:
+                break
+        if best is not None or n_checked >= max_verified:
             break
     if best is None:
         return None, n_eval
     return _refine(ls, k, best, verify), n_eval
+
+
+def search_design_reference(ls: LoopSearch, k: float, p_gains: dict[float, tuple[float, float]], nus: Sequence[float],
+                            zetas: Sequence[float], rhos: np.ndarray, f_is: np.ndarray,
+                            verify: Callable[[DofControllerParams], bool],
+                            max_verified: int = 40) -> tuple[DesignPoint | None, int]:
+    """:func:`search_design` the straightforward way, to check it against: every grid design with its
+    margins first (:meth:`LoopSearch.evaluate`), sorted by cost, then stability matrix by matrix
+    (same parameters and result)."""
+    cands, n_eval = [], 0
+    for f_t, kp, f_res, nu, zc, wc in _grid_combos(ls, p_gains, nus, zetas):
+        cost, mm, _ = ls.evaluate(kp, wc, zc, rhos, f_is, k)
+        n_eval += cost.size
+        cands += [(float(cost[i, j]), f_t, kp, f_res, nu, zc, float(rhos[i]), float(f_is[j]), float(mm[i, j]))
+                  for i, j in np.argwhere(np.isfinite(cost))]
+    cands.sort(key=lambda c: c[0])
+    n_checked = 0
+    for cost, f_t, kp, f_res, nu, zc, rho, f_i, mm in cands:
+        p = _params(kp, k, 2 * math.pi * f_res * nu, zc, rho, f_i)
+        ss = ls.controller_ss(p.kp, p.ki, p.g, p.omega_c, p.zeta_c)
+        if not all(bool(np.all(np.abs(np.linalg.eigvals(_closed_A(G, ss))) < 1.0)) for G in ls.G):
+            continue
+        n_checked += 1
+        if verify(p):
+            return _refine(ls, k, DesignPoint(p, f_t, nu, rho, f_i, cost, mm), verify), n_eval
+        if n_checked >= max_verified:
+            break
+    return None, n_eval
 
 
 def _refine(ls: LoopSearch, k: float, start: DesignPoint, verify: Callable[[DofControllerParams], bool],

@@ -32,7 +32,7 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import scipy.optimize
@@ -541,6 +541,7 @@ def tune(
     options: TuningOptions | None = None,
     *,
     base: ControllerConfig | None = None,
+    progress: Callable[[str], None] | None = None,
     **config_fields: Any,
 ) -> TuningResult:
     """Tune both DOF of ``plant`` (the paper's steps; free choices per ``options.strategy``); see the module docstring.
@@ -553,6 +554,9 @@ def tune(
         120 Hz, zeta_c 0.5, damping 0.05, I corner <= 5 Hz).
     base : ControllerConfig, optional
         Geometry, limits, rate and delay to keep (its gains are replaced).
+    progress : callable, optional
+        Called with a short message (str) as each DOF starts and ends (the rejection search takes
+        about half a second per DOF).
     **config_fields
         Further :class:`ControllerConfig` fields (``fs_hz``, ``delay_samples``, ``d_m``, ...).
 
@@ -565,10 +569,17 @@ def tune(
     o = options or TuningOptions()
     placeholder = DofControllerParams(kp=0.0)
     cfg = (base or ControllerConfig(tau=placeholder, phi=placeholder)).replace(**config_fields)
-    res = {
-        dof: tune_dof(plant.dof(dof), dof, o, fs_hz=cfg.fs_hz, delay_samples=cfg.delay_samples, method=cfg.discretization)
-        for dof in DOFS
-    }
+    say = progress or (lambda _msg: None)
+    res = {}
+    # many small dense problems: BLAS threads give nothing and cost 2.5x the CPU (spinning) on 2 cores
+    from sysid.identify import single_thread_blas
+
+    with single_thread_blas():
+        for dof in DOFS:
+            say(f"{dof}: {o.strategy} strategy" + (": searching the design grid" if o.strategy == "rejection" else ""))
+            res[dof] = tune_dof(plant.dof(dof), dof, o, fs_hz=cfg.fs_hz, delay_samples=cfg.delay_samples,
+                                method=cfg.discretization)
+            say(f"{dof}: done")
     cfg = cfg.replace(tau=res["tau"].params, phi=res["phi"].params)
     steps = res["tau"].steps + res["phi"].steps
     return TuningResult(config=cfg, steps=steps, tau=res["tau"], phi=res["phi"], options=o)

@@ -55,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
     if args.strategy == "paper":
         progress(f"tune: {args.model} (paper strategy: target {args.target_hz} Hz, damping {args.damping})")
     else:
-        progress(f"tune: {args.model} (rejection strategy: searching the design grid, a few seconds)")
-    result = tune(plant, options, base=base, **fields)
+        progress(f"tune: {args.model} (rejection strategy)")
+    result = tune(plant, options, base=base, progress=lambda msg: progress(f"tune: {msg}"), **fields)
     if args.output:
         write_text(args.output, result.config.to_json() + "\n")
         progress(f"tune: wrote {args.output}")
