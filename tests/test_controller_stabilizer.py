@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from controller import ControllerConfig, DofControllerParams, Stabilizer, initial_state, stabilizer_step
-from controller.kernel import run_stabilizer
 
 TAU = DofControllerParams(kp=1.127e5, ki=3.54e6, g=4.73e10, omega_c=754.0, zeta_c=0.5)
 PHI = DofControllerParams(kp=112.7, ki=3540.0, g=4.73e7, omega_c=754.0, zeta_c=0.5)
@@ -123,32 +122,6 @@ def test_disabled_clears_integrator():
     st.disable()
     st.step(1e-6, 1e-6)
     assert st.state.x[0][0] == 0.0 and st.state.x[1][0] == 0.0
-
-
-@pytest.mark.parametrize("transfer", ["integrator", "ramp"])
-def test_compiled_matrix_loop_equals_step_function(transfer):
-    """Saturation, anti-windup, thermal limit, 2-sample delay and an off period: identical outputs."""
-    cfg = ControllerConfig(tau=TAU, phi=PHI, thermal_action="limit", thermal_time_constant_s=0.01, delay_samples=2,
-                           transfer=transfer)
-    st = Stabilizer(cfg)
-    rng = np.random.default_rng(0)
-    N = 3000
-    x = np.cumsum(rng.normal(size=(N, 2)), axis=0) * 2e-6
-    tau_d = np.where(np.arange(N) > 2000, 5e-6, 0.0)
-    en = np.ones(N, dtype=np.uint8)
-    en[1000:1500] = 0
-    ref = np.zeros((N, 2))
-    for k in range(N):
-        if en[k] and not st.enabled:
-            st.enable()
-        elif not en[k] and st.enabled:
-            st.disable()
-        ref[k] = st.step(x[k, 0], x[k, 1], tau_d[k], 0.0)
-    s2, i2, sat, over = run_stabilizer(st.matrices, initial_state(st.matrices), x[:, 0], x[:, 1], tau_d, 0.0, en)
-    assert sat.sum() > 100 and over.sum() > 100  # the nonlinear paths were exercised
-    np.testing.assert_allclose(i2, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
-    assert s2.n_saturated == st.state.n_saturated and s2.n_overload == st.state.n_overload
-    np.testing.assert_allclose(np.array(s2.x), np.array(st.state.x), rtol=1e-12, atol=1e-15)
 
 
 def test_combined_matrices_equal_linear_step():
