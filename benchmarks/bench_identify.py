@@ -92,7 +92,6 @@ def run_sdypy(u, y, desc, truth):
 
     t = time.perf_counter()
     N = desc["period_samples"]
-    n_per = u.size // N
     s0 = 3 * N  # the same transient drop as the toolkit (5 s -> 3 periods)
     # one measurement per period, linear averaging of the spectra inside pyFRF (H1)
     seg = lambda x, p: x[s0 + p * N : s0 + (p + 1) * N]  # noqa: E731

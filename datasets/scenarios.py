@@ -6,7 +6,7 @@ Each shipped dataset is one scenario run with one seed (see ``datasets/data/mani
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from datasets.errors import DatasetError, UnknownDatasetError

@@ -149,7 +149,7 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
     """
     df = measured_log.stabilizer
     rig = rig_config(measured_log, error=ReplayDataError)
-    d_m, fs = rig.d_m, rig.fs_hz
+    fs = rig.fs_hz
     if abs(fs - prediction.disturbance.fs_hz) > 1e-6 * fs:
         raise ReplayDataError(f"measured run at {fs} Hz, prediction at {prediction.disturbance.fs_hz} Hz; expected the same rate")
     if "mode" in df and np.any(np.asarray(df["mode"]) == Mode.blocked):

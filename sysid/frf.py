@@ -359,7 +359,6 @@ def frf_welch_matrix(
     if u.ndim != 2 or y.ndim != 2 or u.shape[0] != y.shape[0]:
         raise SysidError(f"u and y must be time-first 2-D arrays of equal length; found {u.shape} and {y.shape}")
     n, m = u.shape
-    p = y.shape[1]
     nperseg = int(nperseg or max(16, n // 8))
     if n < 2 * nperseg:
         raise SysidError(f"need at least 2 segments of {nperseg} samples; the record has {n}")

@@ -228,8 +228,6 @@ class DofModel:
         States: two per robot pair (input side first), then two for the platform. The delay is
         not included (see :meth:`to_discrete`).
         """
-        blocks_A: list[np.ndarray] = []
-        blocks_B: list[np.ndarray] = []
         C_prev = np.zeros((1, 0))
         D_prev = np.ones((1, 1))
         A = np.zeros((0, 0))

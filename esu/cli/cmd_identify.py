@@ -50,8 +50,7 @@ def run(args: argparse.Namespace) -> int:
 
     from esu.cli._common import print_json, progress
     from logging_io import read_log
-    from esu.core.rigconfig import rig_config
-    from sysid.errors import SysidError, SysidWarning
+    from sysid.errors import SysidWarning
     from sysid.plant_id import identify_log, summary
 
     params = dict(band_hz=tuple(args.band), max_pairs=args.max_pairs, n_pairs=args.pairs, estimator=args.estimator,

@@ -1,0 +1,36 @@
+"""``ruff check`` passes on the whole repository with the rule set in pyproject.toml ([tool.ruff])."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _ruff() -> list[str]:
+    exe = Path(sys.executable).with_name("ruff")
+    if exe.is_file():
+        return [str(exe)]
+    if shutil.which("ruff"):
+        return ["ruff"]
+    pytest.skip("ruff is not installed (it is in the project's test extras: pip install -e '.[test]')")
+
+
+def test_ruff_check_passes():
+    out = subprocess.run([*_ruff(), "check", "--no-cache", "--output-format", "concise", str(REPO)],
+                         capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert out.returncode == 0, f"ruff check found problems (fix them or discuss the rule set):\n{out.stdout}{out.stderr}"
+
+
+def test_ruff_finds_what_the_rule_set_is_for(tmp_path):
+    """The check is live: an unused import and an undefined name in a scratch file are reported."""
+    bad = tmp_path / "bad.py"
+    bad.write_text("import os\n\n\ndef f():\n    return undefined_name\n")
+    out = subprocess.run([*_ruff(), "check", "--no-cache", "--output-format", "concise",
+                          "--config", str(REPO / "pyproject.toml"), str(bad)], capture_output=True, text=True)
+    assert out.returncode == 1 and "F401" in out.stdout and "F821" in out.stdout
