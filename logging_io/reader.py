@@ -514,21 +514,43 @@ def _read_metadata(metadata: dict[str, dict[str, str]], losses: list[Loss]) -> t
 
 
 def _unique_chunks(chunks: list[ChunkRef], losses: list[Loss], t0: int) -> list[ChunkRef]:
-    """The chunks in file order, each once: a chunk repeating an earlier one (same times, sizes
-    and CRC: a duplicated record, or one listed twice in the index) is skipped and reported."""
-    seen: dict[tuple, int] = {}
-    out = []
-    for ref in sorted(chunks, key=lambda r: r.file_offset):
-        key = (ref.start_time, ref.end_time, ref.uncompressed_size, ref.uncompressed_crc, ref.compressed_size,
-               ref.compression)
-        if not ref.loose and ref.uncompressed_crc and key in seen:
-            losses.append(Loss("duplicate_chunk", f"{ref.describe(t0)} repeats the chunk at byte {seen[key]} (same "
-                                                  "log times, sizes and CRC): skipped, its messages are read once",
-                               ref.file_offset, 0, ref.start_time, ref.end_time))
+    """The chunks in file order, each once.
+
+    A chunk repeating another (same log times, sizes and CRC: a duplicated record, or one
+    listed twice in the index) is read once and the repeat reported. Of the copies, the one
+    that fits the time order of its neighbours is kept (a copy pasted elsewhere does not).
+    """
+    ordered = sorted(chunks, key=lambda r: r.file_offset)
+    groups: dict[tuple, list[int]] = {}
+    for k, ref in enumerate(ordered):
+        if not ref.loose and ref.uncompressed_crc:
+            key = (ref.start_time, ref.end_time, ref.uncompressed_size, ref.uncompressed_crc, ref.compressed_size,
+                   ref.compression)
+            groups.setdefault(key, []).append(k)
+    drop: set[int] = set()
+    for ks in groups.values():
+        if len(ks) < 2:
             continue
-        seen.setdefault(key, ref.file_offset)
-        out.append(ref)
-    return out
+        dup = set(ks)
+        others = [k for k in range(len(ordered)) if k not in dup]
+
+        def misfit(k: int) -> int:
+            ref = ordered[k]
+            before = [ordered[j] for j in others if j < k]
+            after = [ordered[j] for j in others if j > k]
+            return (int(bool(before) and before[-1].end_time > ref.start_time)
+                    + int(bool(after) and after[0].start_time < ref.end_time))
+
+        keep = min(ks, key=lambda k: (misfit(k), k))
+        for k in ks:
+            if k != keep:
+                drop.add(k)
+                ref = ordered[k]
+                losses.append(Loss("duplicate_chunk", f"{ref.describe(t0)} repeats the chunk at byte "
+                                                      f"{ordered[keep].file_offset} (same log times, sizes and CRC): "
+                                                      "skipped, its messages are read once",
+                                   ref.file_offset, 0, ref.start_time, ref.end_time))
+    return [ref for k, ref in enumerate(ordered) if k not in drop]
 
 
 def _window_ns(t0: int, t_s: float | None, default: int) -> int:
