@@ -34,3 +34,11 @@ def test_ruff_finds_what_the_rule_set_is_for(tmp_path):
     out = subprocess.run([*_ruff(), "check", "--no-cache", "--output-format", "concise",
                           "--config", str(REPO / "pyproject.toml"), str(bad)], capture_output=True, text=True)
     assert out.returncode == 1 and "F401" in out.stdout and "F821" in out.stdout
+
+
+def test_mypy_passes_on_the_core_layer():
+    """``mypy`` with the configuration in pyproject.toml ([tool.mypy]: esu/core)."""
+    pytest.importorskip("mypy", reason="mypy is in the project's test extras: pip install -e '.[test]'")
+    out = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", "--config-file",
+                          str(REPO / "pyproject.toml")], capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert out.returncode == 0, f"mypy found problems in esu/core:\n{out.stdout}{out.stderr}"

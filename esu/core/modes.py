@@ -24,12 +24,12 @@ class Mode(enum.IntEnum):
     blocked = 4
 
     @classmethod
-    def parse(cls, value: "Mode | int | str", error: type[Exception] = ModeError) -> "Mode":
+    def parse(cls, value: "Mode | int | float | str", error: type[Exception] = ModeError) -> "Mode":
         """Return the mode for a name (``"stabilizing"``), a number (``1``) or a :class:`Mode`.
 
         Parameters
         ----------
-        value : Mode, int or str
+        value : Mode, int, float (integral) or str
         error : type of Exception
             Raised (with the list of valid modes) when ``value`` names no mode.
         """
