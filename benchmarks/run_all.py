@@ -42,7 +42,11 @@ run. Tests never assert wall-clock time.
 QUICK_ARGS: dict[str, list[str]] = {
     "bench_ingest": ["--minutes", "0.1", "--repeat", "1", "--skip-peer"],
     "bench_identify": ["1"],
+    "bench_rosbags": ["--seconds", "5"],
 }
+
+#: what ``make bench`` may take on the project's 2-core machine [s]
+BUDGET_S = 600.0
 
 #: a line of a benchmark's output that compares with a peer or a target
 RATIO_LINE = re.compile(r"\bratio|faster|slower|speed-up|peer error|target|real time| vs ", re.IGNORECASE)
@@ -128,7 +132,7 @@ def render(runs: list[BenchRun], machine_rows: list[str], threads: list[str], qu
         out += ["**Quick mode** (`--quick`): shrunk sizes, not the numbers to quote.", ""]
     out += [f"- {r}" for r in machine_rows]
     out += [f"- threads: {t}" for t in threads]
-    out += [f"- all benchmarks: {total_s:.0f} s wall", ""]
+    out += [f"- all benchmarks: {total_s:.0f} s wall (budget {BUDGET_S:.0f} s: {'met' if total_s <= BUDGET_S else 'NOT met'})", ""]
     out += ["| benchmark | exit | wall [s] | load average before → after (1, 5, 15 min) |", "|---|---|---|---|"]
     out += [f"| `{r.name}` | {r.returncode} | {r.wall_s:.1f} | {_fmt_load(r.load_before)} → {_fmt_load(r.load_after)} |"
             for r in runs]
