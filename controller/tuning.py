@@ -572,9 +572,9 @@ def tune(
     say = progress or (lambda _msg: None)
     res = {}
     # many small dense problems: BLAS threads give nothing and cost 2.5x the CPU (spinning) on 2 cores
-    from sysid.identify import single_thread_blas
+    from threadpoolctl import threadpool_limits
 
-    with single_thread_blas():
+    with threadpool_limits(limits=1):
         for dof in DOFS:
             say(f"{dof}: {o.strategy} strategy" + (": searching the design grid" if o.strategy == "rejection" else ""))
             res[dof] = tune_dof(plant.dof(dof), dof, o, fs_hz=cfg.fs_hz, delay_samples=cfg.delay_samples,
