@@ -19,9 +19,20 @@ from typing import Any, Mapping
 from controller.errors import ConfigError
 from esu.core.dofs import DOFS
 from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A, DEFAULT_FS_HZ
-from esu.jsonio import check_major_version, loads_object
+from esu.core.jsonio import Field, Schema, check_document, loads_object
+from esu.core.limits import (
+    CONTROLLER_GAIN_MAX,
+    DURATION_S_RANGE,
+    F_HZ_RANGE,
+    FORCE_CONSTANT_RANGE,
+    FORCE_N_RANGE,
+    FS_HZ_RANGE,
+    LENGTH_M_RANGE,
+    MAX_DELAY_SAMPLES,
+    ZETA_RANGE,
+)
 
-__all__ = ["SCHEMA_VERSION", "DofControllerParams", "ControllerConfig"]
+__all__ = ["SCHEMA_VERSION", "DofControllerParams", "ControllerConfig", "CONTROLLER_SCHEMA"]
 
 #: JSON schema version of :class:`ControllerConfig` ("major.minor"; a reader refuses another major).
 SCHEMA_VERSION = "1.0"
@@ -29,6 +40,42 @@ SCHEMA_VERSION = "1.0"
 _DISCRETIZATIONS = ("tustin", "zoh")
 _THERMAL_ACTIONS = ("flag", "limit")
 _TRANSFERS = ("integrator", "ramp")
+
+_GAIN = Field("number", lo=0.0, hi=CONTROLLER_GAIN_MAX)
+_DOF_SCHEMA = Schema({
+    "kp": _GAIN, "ki": _GAIN, "g": _GAIN,
+    "omega_c": Field("number", unit="rad/s", lo=0.0, hi=2.0 * math.pi * F_HZ_RANGE[1], lo_open=True),
+    "zeta_c": Field("number", lo=ZETA_RANGE[0], hi=ZETA_RANGE[1], lo_open=True),
+})
+
+
+def _positive(unit: str, rng: tuple[float, float]) -> Field:
+    return Field("number", required=False, unit=unit, lo=rng[0], hi=rng[1], lo_open=True)
+
+
+#: The keys of a controller JSON file (``esu tune -o controller.json``), checked before anything is built.
+CONTROLLER_SCHEMA = Schema(
+    fields={
+        "tau": Field("object", schema=_DOF_SCHEMA),
+        "phi": Field("object", schema=_DOF_SCHEMA),
+        "fs_hz": Field("number", required=False, unit="Hz", lo=FS_HZ_RANGE[0], hi=FS_HZ_RANGE[1]),
+        "d_m": _positive("m", LENGTH_M_RANGE),
+        "actuator_arm_m": _positive("m", LENGTH_M_RANGE),
+        "force_constant_n_per_a": Field("array", required=False, min_items=2, max_items=2,
+                                        items=Field("number", unit="N/A", lo=FORCE_CONSTANT_RANGE[0],
+                                                    hi=FORCE_CONSTANT_RANGE[1], lo_open=True)),
+        "f_peak_n": _positive("N", FORCE_N_RANGE),
+        "f_rms_n": _positive("N", FORCE_N_RANGE),
+        "thermal_time_constant_s": _positive("s", DURATION_S_RANGE),
+        "delay_samples": Field("integer", required=False, lo=0, hi=MAX_DELAY_SAMPLES),
+        "discretization": Field("string", required=False, choices=_DISCRETIZATIONS),
+        "thermal_action": Field("string", required=False, choices=_THERMAL_ACTIONS),
+        "ramp_time_s": Field("number", required=False, unit="s", lo=DURATION_S_RANGE[0], hi=DURATION_S_RANGE[1]),
+        "transfer": Field("string", required=False, choices=_TRANSFERS),
+    },
+    kind="esu.ControllerConfig",
+    version=SCHEMA_VERSION,
+)
 
 
 def _finite(name: str, value: Any, *, minimum: float | None = None, strict: bool = False) -> float:
@@ -84,12 +131,9 @@ class DofControllerParams:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "DofControllerParams":
-        try:
-            return cls(**{k: d[k] for k in ("kp", "ki", "g", "omega_c", "zeta_c")})
-        except KeyError as exc:
-            raise ConfigError(
-                f"DOF controller parameters need keys kp, ki, g, omega_c, zeta_c; missing {exc}"
-            ) from exc
+        """Parameters from a dict with exactly the keys kp, ki, g, omega_c, zeta_c (checked first)."""
+        check_document(d, _DOF_SCHEMA, "DOF controller parameters", ConfigError)
+        return cls(**{k: d[k] for k in ("kp", "ki", "g", "omega_c", "zeta_c")})
 
 
 @dataclass(frozen=True)
@@ -161,8 +205,12 @@ class ControllerConfig:
             raise ConfigError(f"force_constant_n_per_a must be one number or two (left, right); found {kf!r}")
         kf_t = tuple(_finite("force_constant_n_per_a", v, minimum=0.0, strict=True) for v in kf_t)
         object.__setattr__(self, "force_constant_n_per_a", kf_t)
-        if isinstance(self.delay_samples, bool) or int(self.delay_samples) != self.delay_samples or self.delay_samples < 0:
-            raise ConfigError(f"delay_samples must be a whole number >= 0; found {self.delay_samples!r}")
+        if (isinstance(self.delay_samples, bool) or not isinstance(self.delay_samples, (int, float))
+                or int(self.delay_samples) != self.delay_samples or not 0 <= self.delay_samples <= MAX_DELAY_SAMPLES):
+            raise ConfigError(f"delay_samples must be a whole number >= 0 and <= {MAX_DELAY_SAMPLES}; "
+                              f"found {self.delay_samples!r}")
+        if not FS_HZ_RANGE[0] <= self.fs_hz <= FS_HZ_RANGE[1]:
+            raise ConfigError(f"fs_hz must be in [{FS_HZ_RANGE[0]:g}, {FS_HZ_RANGE[1]:g}] Hz; found {self.fs_hz!r}")
         object.__setattr__(self, "delay_samples", int(self.delay_samples))
         if self.discretization not in _DISCRETIZATIONS:
             raise ConfigError(f"discretization must be one of {_DISCRETIZATIONS}; found {self.discretization!r}")
@@ -212,23 +260,21 @@ class ControllerConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "ControllerConfig":
-        """Inverse of :meth:`to_dict`; refuses another schema major version and unknown fields."""
-        if not isinstance(d, Mapping):
-            raise ConfigError(f"controller config must be a JSON object; found {type(d).__name__}")
-        check_major_version(d, SCHEMA_VERSION, "controller config", ConfigError,
-                            "Re-create it with this toolkit version (esu tune).")
+        """Inverse of :meth:`to_dict`; checks the document against :data:`CONTROLLER_SCHEMA` first.
+
+        Refuses another kind of file (its ``schema`` key), another schema major version, unknown
+        keys, wrong types and values outside :mod:`esu.core.limits`, each with one message naming
+        the field.
+        """
+        if isinstance(d, Mapping):
+            kf = d.get("force_constant_n_per_a")
+            if isinstance(kf, (int, float)) and not isinstance(kf, bool):
+                d = {**d, "force_constant_n_per_a": [kf, kf]}
+        check_document(d, CONTROLLER_SCHEMA, "controller config", ConfigError,
+                       "Re-create it with this toolkit version (esu tune)")
         body = {k: v for k, v in d.items() if k not in ("schema", "schema_version")}
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(body) - names)
-        if unknown:
-            raise ConfigError(f"controller config has unknown fields {unknown}; known: {sorted(names)}")
         for dof in DOFS:
-            if dof not in body:
-                raise ConfigError(f"controller config lacks '{dof}' (the gains of that DOF)")
-            try:
-                body[dof] = DofControllerParams.from_dict(body[dof])
-            except ConfigError as exc:
-                raise ConfigError(f"controller config, DOF '{dof}': {exc}") from exc
+            body[dof] = DofControllerParams.from_dict(body[dof])
         if isinstance(body.get("force_constant_n_per_a"), list):
             body["force_constant_n_per_a"] = tuple(body["force_constant_n_per_a"])
         return cls(**body)

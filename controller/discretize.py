@@ -23,7 +23,7 @@ import scipy.signal
 
 from controller.config import ControllerConfig, DofControllerParams
 from controller.errors import ConfigError
-from sysid.model import StateSpaceArrays
+from esu.core.plant import StateSpaceArrays
 
 __all__ = ["INTEGRATOR_STATE", "ppf_state_space", "dof_controller_ss", "discretize_dof", "tustin_prewarp_dt"]
 

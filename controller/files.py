@@ -7,8 +7,8 @@ from typing import Callable, TypeVar
 
 from controller.config import ControllerConfig
 from controller.errors import ControllerFileError
+from esu.core.plant import PlantModel
 from esu.jsonio import read_text_file
-from sysid.model import PlantModel
 
 __all__ = ["load_plant", "load_controller", "write_text"]
 

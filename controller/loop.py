@@ -31,8 +31,8 @@ from controller.response import (
     plant_response,
     ss_response,
 )
+from esu.core.plant import DofModel, StateSpaceArrays
 from esu.core.rigconfig import DEFAULT_FS_HZ
-from sysid.model import DofModel, StateSpaceArrays
 
 __all__ = [
     "LoopSpec",

@@ -11,7 +11,7 @@ from controller.config import ControllerConfig
 from controller.discretize import INTEGRATOR_STATE, config_dof_discrete
 from controller.transform import allocation_matrix, allocation_matrix_inverse, sensor_matrix
 from esu.core.dofs import DOFS
-from sysid.model import StateSpaceArrays
+from esu.core.plant import StateSpaceArrays
 
 __all__ = ["StabilizerMatrices", "stabilizer_matrices", "DOFS"]
 

@@ -42,7 +42,7 @@ from controller.config import DofControllerParams
 from controller.discretize import discretize_dof
 from controller.loop import LoopSpec, _closed_A, _series, _shift_register, _transmissibility, loop_response
 from controller.response import PlantLike, discrete_plant, ss_response
-from sysid.model import DofModel, StateSpaceArrays
+from esu.core.plant import DofModel, StateSpaceArrays
 
 __all__ = ["robot_band_hz", "band_weights", "robot_attenuation", "DesignPoint", "LoopSearch", "with_extra_delay", "search_design",
            "search_design_reference"]

@@ -15,7 +15,7 @@ import numpy as np
 from controller.config import DofControllerParams
 from controller.discretize import discretize_dof, dof_controller_ss
 from controller.errors import AnalysisError
-from sysid.model import DofModel, StateSpaceArrays
+from esu.core.plant import DofModel, StateSpaceArrays
 
 __all__ = ["PlantLike", "ss_response", "plant_response", "controller_responses", "discrete_plant", "continuous_plant"]
 
@@ -69,11 +69,9 @@ def continuous_plant(plant: PlantLike) -> tuple[StateSpaceArrays, float]:
 
 @functools.lru_cache(maxsize=64)
 def _discrete_dof_model(plant: DofModel, fs_hz: float) -> StateSpaceArrays:
-    # exact for any delay (DofModel.to_discrete rounds it to whole samples); DofModel is frozen and
-    # hashable, so the matrix exponentials are cached
-    from controller.sampling import zoh_with_delay
-
-    return zoh_with_delay(plant.to_state_space(), fs_hz, plant.delay_s)
+    # exact for any delay (esu.core.lti.zoh_with_delay); DofModel is frozen and hashable, so the
+    # matrix exponentials are cached
+    return plant.to_discrete(fs_hz)
 
 
 def discrete_plant(plant: PlantLike, fs_hz: float) -> StateSpaceArrays:

@@ -22,7 +22,7 @@ from typing import Iterable, Sequence
 from controller.config import ControllerConfig, DofControllerParams
 from controller.errors import AnalysisError
 from controller.loop import LoopSpec, Margins, margins
-from sysid.model import DofModel, PlatformMode, two_mass_dof
+from esu.core.plant import DofModel, PlatformMode, two_mass_dof
 
 __all__ = [
     "FamilyMember",

@@ -42,8 +42,8 @@ from controller.errors import TuningError
 from controller.loop import LoopSpec, Margins, closed_loop_poles, loop_response, margins, noise_rms_gain
 from controller.response import plant_response
 from esu.core.dofs import DOFS
+from esu.core.plant import DofModel, PlantModel
 from esu.core.rigconfig import DEFAULT_FS_HZ
-from sysid.model import DofModel, PlantModel
 
 __all__ = ["STRATEGIES", "TuningOptions", "DofTuning", "TuningResult", "tune", "tune_dof", "resonance"]
 

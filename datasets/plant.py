@@ -26,7 +26,7 @@ import scipy.linalg
 from datasets.errors import SimulationError
 from datasets.physics import LinearModel
 from esu.core.dofs import DOFS
-from sysid.model import DofModel, PlantModel, PlatformMode, Provenance, RobotPair
+from esu.core.plant import DofModel, PlantModel, PlatformMode, Provenance, RobotPair
 
 __all__ = ["dof_channel", "plant_model_from_linear", "plant_fit_error", "PlantFitError", "FIT_BAND_HZ"]
 

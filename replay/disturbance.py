@@ -23,6 +23,7 @@ from typing import Any, Callable
 import numpy as np
 
 from esu.core.modes import Mode
+from esu.core.plant import PlantModel
 from esu.core.rigconfig import rig_config
 from replay.errors import ReplayDataError
 from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_model, steady_state, tool_motion
@@ -30,7 +31,6 @@ from replay.loop import simulate_linear
 from replay.plant import discrete_plant
 from replay.seeding import content_hash
 from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component_psd, noise_floor_std
-from sysid.model import PlantModel
 
 __all__ = ["Disturbance", "extract_disturbance", "disturbance_from_log", "run_geometry", "quiet_segment"]
 

@@ -33,9 +33,9 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from esu.core.plant import DofModel, StateSpaceArrays
 from replay.errors import ReplayDataError, ReplayInputError
 from replay.plant import transmissibility_discrete
-from sysid.model import DofModel, StateSpaceArrays
 
 __all__ = ["SCALE", "KalmanModel", "kalman_model", "steady_state", "SteadyState", "fixed_gain_filter",
            "fixed_gain_smoother", "log_likelihood", "fit_process_noise", "tool_motion"]

@@ -13,9 +13,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from esu.core.jsonio import Field, Schema, check_document, loads_object
+from esu.core.limits import DURATION_S_RANGE
 from replay.errors import ReplayInputError
 
-__all__ = ["SPEC_SCHEMA_VERSION", "Spec", "Check", "Verdict", "ErrorStats", "error_stats", "verdict", "fmt_num"]
+__all__ = ["SPEC_SCHEMA_VERSION", "SPEC_SCHEMA", "Spec", "Check", "Verdict", "ErrorStats", "error_stats", "verdict",
+           "fmt_num"]
 
 
 def fmt_num(x: float) -> str:
@@ -99,21 +102,26 @@ class Spec:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "Spec":
-        version = str(d.get("schema_version", SPEC_SCHEMA_VERSION))
-        if version.split(".")[0] != SPEC_SCHEMA_VERSION.split(".")[0]:
-            raise ReplayInputError(f"spec schema_version {SPEC_SCHEMA_VERSION} expected; found {version}")
-        names = {f for f in cls.__dataclass_fields__}
-        unknown = set(d) - names - {"schema", "schema_version"}
-        if unknown:
-            raise ReplayInputError(f"unknown spec keys {sorted(unknown)}; expected some of {sorted(names)}")
-        return cls(**{k: v for k, v in d.items() if k in names})
+        """A spec from its dict; checked against :data:`SPEC_SCHEMA` (kind, version, keys, types, ranges)."""
+        check_document(d, SPEC_SCHEMA, "replay spec", ReplayInputError,
+                       "Write the spec as Spec().to_json() does (keys of replay.Spec)")
+        return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
 
     @classmethod
     def from_json(cls, text: str) -> "Spec":
-        try:
-            return cls.from_dict(json.loads(text))
-        except json.JSONDecodeError as exc:
-            raise ReplayInputError(f"spec file is not valid JSON: {exc}") from exc
+        return cls.from_dict(loads_object(text, "replay spec", ReplayInputError, "Spec.to_json"))
+
+
+_LIMIT = Field("number", required=False, nullable=True, lo=0.0)
+#: The keys of a replay spec file (``--spec``); every limit >= 0 or null (check off).
+SPEC_SCHEMA = Schema(
+    fields={"max_abs_e_tau_m": _LIMIT, "max_abs_e_phi_rad": _LIMIT, "rms_force_n": _LIMIT,
+            "max_saturation_s": _LIMIT,
+            "settle_s": Field("number", required=False, unit="s", lo=DURATION_S_RANGE[0], hi=DURATION_S_RANGE[1])},
+    kind="esu.ReplaySpec",
+    version=SPEC_SCHEMA_VERSION,
+    version_required=False,
+)
 
 
 @dataclass(frozen=True)

@@ -80,7 +80,7 @@ def identify_model(ident: Sequence[NamedLog], *, fallback: Sequence[NamedLog] = 
     Falls back to the truth plant stored in a simulated run (``esu.truth`` ``plant_model``) only when
     identification is impossible, and says so in the label.
     """
-    from sysid.model import PlantModel
+    from esu.core.plant import PlantModel
 
     say = progress or (lambda _m: None)
     reasons = []

@@ -6,7 +6,7 @@ Per DOF the tool position (``tau`` [m] or ``phi`` [rad]) is the superposition
 
 * ``P`` is the identified plant :class:`sysid.DofModel` (generalized force -> DOF, including the
   robot's pole-zero pairs and the input-output delay), sampled exactly with ZOH including the
-  fractional part of its delay (modified z-transform, :func:`controller.sampling.zoh_with_delay`,
+  fractional part of its delay (modified z-transform, :func:`esu.core.lti.zoh_with_delay`,
   the same sampling the controller's loop analysis uses; rounding a 0.09 ms delay to whole 0.2 ms
   samples would drop about 4 degrees of phase at the 120 Hz closed-loop resonance).
 * ``d`` is the robot's motion at the tool in the same DOF (what the sensors read with the springs
@@ -35,10 +35,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
+from esu.core.lti import block_diag_ss, zoh_with_delay
+from esu.core.plant import DofModel, PlantModel, StateSpaceArrays
 from replay.errors import ReplayInputError
-from sysid.model import DofModel, PlantModel, StateSpaceArrays
 
 __all__ = ["transmissibility_ss", "transmissibility_discrete", "LoopPlant", "loop_plant", "block_diag_ss",
            "discrete_plant"]
@@ -63,8 +63,6 @@ def transmissibility_discrete(dof: DofModel, fs_hz: float) -> StateSpaceArrays:
     """ZOH discretization of :func:`transmissibility_ss` at ``fs_hz``."""
     if not (math.isfinite(fs_hz) and fs_hz > 0):
         raise ReplayInputError(f"fs_hz must be a positive sample rate in Hz; found {fs_hz!r}")
-    from controller.sampling import zoh_with_delay
-
     return zoh_with_delay(transmissibility_ss(dof), fs_hz, 0.0)
 
 
@@ -73,22 +71,9 @@ def discrete_plant(dof: DofModel, fs_hz: float) -> StateSpaceArrays:
 
     ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k]`` (states: the plant's, then the past inputs).
     """
-    from controller.sampling import zoh_with_delay
-
     if not (math.isfinite(fs_hz) and fs_hz > 0):
         raise ReplayInputError(f"fs_hz must be a positive sample rate in Hz; found {fs_hz!r}")
     return zoh_with_delay(dof.to_state_space(), fs_hz, dof.delay_s)
-
-
-def block_diag_ss(a: StateSpaceArrays, b: StateSpaceArrays) -> StateSpaceArrays:
-    """Two independent systems side by side (inputs, states and outputs stacked)."""
-    return StateSpaceArrays(
-        scipy.linalg.block_diag(a.A, b.A),
-        scipy.linalg.block_diag(a.B, b.B),
-        scipy.linalg.block_diag(a.C, b.C),
-        scipy.linalg.block_diag(a.D, b.D),
-        a.dt,
-    )
 
 
 @dataclass(frozen=True)

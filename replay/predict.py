@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from esu.core.plant import PlantModel
 from replay.disturbance import Disturbance
 from replay.errors import ReplayInputError
 from replay.loop import LoopSignals, run_closed_loop
@@ -15,7 +16,6 @@ from replay.montecarlo import DEFAULT_DRAWS, Draws, MonteCarlo, monte_carlo, ris
 from replay.plant import loop_plant
 from replay.seeding import stream_rng
 from replay.sensor import SensorModel
-from sysid.model import PlantModel
 
 __all__ = ["Prediction", "predict"]
 

@@ -26,14 +26,29 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from esu.core.jsonio import Field, Schema, check_document, loads_object
+from esu.core.limits import F_HZ_RANGE, MAX_AR_ORDER, MAX_DELAY_SAMPLES, SENSOR_M_RANGE
 from esu.core.rigconfig import DEFAULT_FS_HZ
-from esu.jsonio import check_major_version, loads_object
 from replay.errors import ReplayDataError, ReplayInputError
 
 __all__ = ["SENSOR_SCHEMA_VERSION", "NoiseDraw", "SensorModel", "ar_fit", "estimate_quantization", "noise_floor_std",
            "fit_slow_component"]
 
 SENSOR_SCHEMA_VERSION = "1.0"
+
+_SENSOR_M = Field("number", required=False, unit="m", lo=SENSOR_M_RANGE[0], hi=SENSOR_M_RANGE[1])
+#: The keys of a sensor-model file (``sensor_model.json`` of ``esu replay --report``).
+SENSOR_SCHEMA = Schema(
+    fields={"noise_std_m": _SENSOR_M,
+            "noise_ar": Field("array", required=False, max_items=MAX_AR_ORDER, items=Field("number", lo=-10, hi=10)),
+            "quantization_m": _SENSOR_M,
+            "delay_samples": Field("integer", required=False, lo=0, hi=MAX_DELAY_SAMPLES),
+            "source": Field("string", required=False),
+            "coloured_std_m": _SENSOR_M,
+            "coloured_corner_hz": Field("number", required=False, unit="Hz", lo=0.0, hi=F_HZ_RANGE[1])},
+    kind="esu.SensorModel",
+    version=SENSOR_SCHEMA_VERSION,
+)
 
 
 def _standard_normals(rng: np.random.Generator, n_samples: int) -> np.ndarray:
@@ -128,8 +143,9 @@ class SensorModel:
             raise ReplayInputError(f"noise_std_m must be a finite std >= 0 in m; found {self.noise_std_m!r}")
         if not (math.isfinite(self.quantization_m) and self.quantization_m >= 0):
             raise ReplayInputError(f"quantization_m must be >= 0 m; found {self.quantization_m!r}")
-        if not (isinstance(self.delay_samples, (int, np.integer)) and self.delay_samples >= 0):
-            raise ReplayInputError(f"delay_samples must be an integer >= 0; found {self.delay_samples!r}")
+        if not (isinstance(self.delay_samples, (int, np.integer)) and 0 <= self.delay_samples <= MAX_DELAY_SAMPLES):
+            raise ReplayInputError(f"delay_samples must be an integer >= 0 and <= {MAX_DELAY_SAMPLES}; "
+                                   f"found {self.delay_samples!r}")
         ar = tuple(float(a) for a in self.noise_ar)
         object.__setattr__(self, "noise_ar", ar)
         object.__setattr__(self, "delay_samples", int(self.delay_samples))
@@ -207,13 +223,9 @@ class SensorModel:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "SensorModel":
-        check_major_version(d, SENSOR_SCHEMA_VERSION, "sensor model", ReplayInputError)
-        keys = ("noise_std_m", "noise_ar", "quantization_m", "delay_samples", "source", "coloured_std_m",
-                "coloured_corner_hz")
-        unknown = set(d) - set(keys) - {"schema", "schema_version"}
-        if unknown:
-            raise ReplayInputError(f"unknown sensor model keys {sorted(unknown)}; expected some of {list(keys)}")
-        return cls(**{k: d[k] for k in keys if k in d})
+        """A sensor model from its dict; checked against :data:`SENSOR_SCHEMA` first."""
+        check_document(d, SENSOR_SCHEMA, "sensor model", ReplayInputError)
+        return cls(**{k: d[k] for k in SENSOR_SCHEMA.fields if k in d})
 
     @classmethod
     def from_json(cls, text: str) -> "SensorModel":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from esu.core.errors import ModelError
 from esu.errors import EsuError
 
 __all__ = ["SysidError", "ModelError", "SysidWarning"]
@@ -9,10 +10,6 @@ __all__ = ["SysidError", "ModelError", "SysidWarning"]
 
 class SysidError(EsuError, ValueError):
     """Identification cannot proceed or its result cannot be trusted."""
-
-
-class ModelError(EsuError, ValueError):
-    """A plant model is invalid (non-positive frequency, negative damping, bad JSON...)."""
 
 
 class SysidWarning(UserWarning):

@@ -51,7 +51,7 @@ def test_config_rejects_bad_fields():
         ControllerConfig(tau=P_TAU, phi=P_PHI, delay_samples=1.5)
     with pytest.raises(ConfigError, match="Nyquist"):
         ControllerConfig(tau=P_TAU.replace(omega_c=2 * math.pi * 3000), phi=P_PHI)
-    with pytest.raises(ConfigError, match="unknown fields"):
+    with pytest.raises(ConfigError, match=r"controller config: bogus: expected only the keys .*found unknown key"):
         ControllerConfig.from_dict({**ControllerConfig(tau=P_TAU, phi=P_PHI).to_dict(), "bogus": 1})
 
 

@@ -18,14 +18,28 @@ LIBRARIES = ("logging_io", "sysid", "controller", "replay", "datasets")
 TOOLKIT = LIBRARIES + ("esu",)
 #: what the core layer may import besides the standard library and itself
 CORE_THIRD_PARTY = {"numpy", "scipy"}
+#: optional interop packages the core may import lazily, inside the function that needs them
+CORE_OPTIONAL_LAZY = {"control"}
 
 
-def _imports(path: Path) -> list[tuple[int, str]]:
-    """(line, absolute module name) of every import in ``path`` (relative imports resolved)."""
+def _lazy_lines(tree: ast.AST) -> set[int]:
+    """Line numbers of the import statements inside a function body."""
+    return {n.lineno for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+            for n in ast.walk(f) if isinstance(n, (ast.Import, ast.ImportFrom))}
+
+
+def _imports(path: Path, *, lazy: bool | None = None) -> list[tuple[int, str]]:
+    """(line, absolute module name) of every import in ``path`` (relative imports resolved).
+
+    ``lazy=True`` keeps only the imports inside functions, ``False`` only the others.
+    """
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
+    inside = _lazy_lines(tree) if lazy is not None else set()
     out = []
     for node in ast.walk(tree):
+        if lazy is not None and isinstance(node, (ast.Import, ast.ImportFrom)) and (node.lineno in inside) != lazy:
+            continue
         if isinstance(node, ast.Import):
             out += [(node.lineno, a.name) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -54,11 +68,13 @@ def test_core_imports_only_stdlib_numpy_scipy_and_itself():
     bad = []
     files = _files("esu/core") + [ROOT / "esu" / "errors.py", ROOT / "esu" / "jsonio.py", ROOT / "esu" / "__init__.py"]
     for path in files:
-        for line, mod in _imports(path):
-            top = mod.split(".")[0]
-            ok = top in stdlib or top in CORE_THIRD_PARTY or mod == "esu.core" or mod.startswith("esu.core.")
-            if not ok:
-                bad.append(f"{path.relative_to(ROOT)}:{line} imports {mod}")
+        for lazy in (False, True):
+            for line, mod in _imports(path, lazy=lazy):
+                top = mod.split(".")[0]
+                ok = (top in stdlib or top in CORE_THIRD_PARTY or mod == "esu.core" or mod.startswith("esu.core.")
+                      or (lazy and top in CORE_OPTIONAL_LAZY))
+                if not ok:
+                    bad.append(f"{path.relative_to(ROOT)}:{line} imports {mod}")
     assert not bad, "the core layer must import no toolkit package:\n" + "\n".join(bad)
 
 

@@ -47,7 +47,7 @@ def test_verdict_names_the_failed_limit_and_when():
 def test_spec_json_round_trip_and_validation():
     s = Spec(max_abs_e_tau_m=15e-6, max_abs_e_phi_rad=1e-4, max_saturation_s=0.0)
     assert Spec.from_json(s.to_json()) == s
-    with pytest.raises(ReplayInputError, match="unknown spec keys"):
+    with pytest.raises(ReplayInputError, match=r"replay spec: max_abs_e_tau: expected only the keys .*found unknown key"):
         Spec.from_dict({"max_abs_e_tau": 1})
     with pytest.raises(ReplayInputError, match="must be a number >= 0"):
         Spec(max_abs_e_tau_m=-1.0)

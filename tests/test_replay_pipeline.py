@@ -160,7 +160,7 @@ def test_cli_errors_are_one_clear_line(tmp_path, capsys, sim_logs):
     bad = tmp_path / "spec.json"
     bad.write_text('{"max_abs_e_tau": 1}')
     rc = main(["validate", str(sim_logs["ident_open_pose_b"]), "--spec", str(bad), "--report", ""])
-    assert rc == 2 and "unknown spec keys" in capsys.readouterr().err
+    assert rc == 2 and "replay spec: max_abs_e_tau: expected only the keys" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("pair", ["horizontal_003mps", "horizontal_1mps", "push"])

@@ -7,7 +7,8 @@ catch builtins keep working. Messages say what was expected, what was found and 
 
 from __future__ import annotations
 
-__all__ = ["EsuError", "EsuValueError", "EsuIOError", "EsuSchemaError", "RigConfigError", "ModeError"]
+__all__ = ["EsuError", "EsuValueError", "EsuIOError", "EsuSchemaError", "RigConfigError", "ModeError", "ModelError",
+           "LtiError", "EsuDependencyError"]
 
 
 class EsuError(Exception):
@@ -32,3 +33,15 @@ class RigConfigError(EsuSchemaError):
 
 class ModeError(EsuValueError):
     """A value names no unit mode (:class:`esu.core.modes.Mode`)."""
+
+
+class ModelError(EsuValueError):
+    """A plant model is invalid (non-positive frequency, negative damping, bad JSON...); also ``sysid.ModelError``."""
+
+
+class LtiError(EsuValueError):
+    """A linear system cannot be sampled or converted as asked (wrong shape, discrete where continuous expected)."""
+
+
+class EsuDependencyError(EsuError, ImportError):
+    """An optional package a function needs is not installed; the message names it and how to install it."""

@@ -195,12 +195,16 @@ class Schema:
         ``"major.minor"``; the document's ``schema_version`` must be a string of the same major.
     open : bool
         Accept keys not in ``fields`` (kept as they are); default refuses them.
+    version_required : bool
+        With ``version``: a document without ``schema_version`` is refused (default) or read as
+        this version (hand-written files such as a replay spec).
     """
 
     fields: Mapping[str, Field]
     kind: str | None = None
     version: str | None = None
     open: bool = False
+    version_required: bool = True
     meta_keys: tuple[str, ...] = field(default=("schema", "schema_version"), repr=False)
 
 
@@ -265,7 +269,7 @@ def _check_object(d: Mapping[str, Any], schema: Schema, path: str, what: str, er
         _fail(error, what, _join(path, "schema"), f"{schema.kind!r} (a {what} file)",
               f"{_short(found)}" + (" - this is another kind of file; pass it where that kind is expected"
                                     if isinstance(found, str) and found.startswith("esu.") else ""), hint)
-    if schema.version is not None:
+    if schema.version is not None and (schema.version_required or "schema_version" in d):
         check_major_version(d, schema.version, f"{what}: {path}" if path else what, error, hint)
     if not schema.open:
         known = set(schema.fields) | (set(schema.meta_keys) if (schema.kind or schema.version) else set())
