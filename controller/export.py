@@ -4,7 +4,8 @@ The header holds the coefficients as ``static const`` arrays (per DOF ``A[2][3][
 ``B[2][3][2]``, ``C[2][3]``, ``D[2][2]``, sensor transform, allocation), the sample time, the
 limits, and a ``static inline`` step function that performs exactly the sample of
 :func:`controller.stabilizer.stabilizer_step` (same operations in the same order), so the
-target and the Python model agree to rounding.
+target and the Python model agree to rounding; and the structs of the UDP packet layout that
+``esu record`` reads (:mod:`logging_io.packet`), for the target's sending code.
 """
 
 from __future__ import annotations
@@ -164,6 +165,13 @@ static inline void esu_ctrl_step(esu_ctrl_state *s, double x_l, double x_r, doub
 """
 
 
+def _packet_struct() -> str:
+    """The UDP packet layout `esu record` reads (from logging_io.packet, the one definition of it)."""
+    from logging_io.packet import c_struct
+
+    return c_struct()
+
+
 def c_header(config: ControllerConfig, *, guard: str = "ESU_CONTROLLER_H") -> str:
     """The C header text for ``config`` (C99; no dependencies; ``#include`` it once per program)."""
     m = stabilizer_matrices(config)
@@ -206,6 +214,7 @@ def c_header(config: ControllerConfig, *, guard: str = "ESU_CONTROLLER_H") -> st
         f"static const double ESU_CTRL_U_LIMIT[2] = {_arr(m.u_limit)};",
         f"static const int ESU_CTRL_I_ACTIVE[2] = {{{int(m.integrator_active[0])}, {int(m.integrator_active[1])}}};",
         _STEP,
+        _packet_struct(),
         f"#endif /* {guard} */",
         "",
     ]

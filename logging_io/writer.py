@@ -181,8 +181,22 @@ class LogWriter:
         try:
             self._flush(everything=True)
         finally:
-            self._writer.finish()
-            self._file.close()
+            try:
+                self._writer.finish()
+            finally:  # also when finishing fails (a full disk): release the file and its lock
+                self._file.close()
+
+    def write_metadata(self, name: str, record: Mapping[str, Any]) -> None:
+        """Write a metadata record ``{"json": ...}`` now (e.g. a recorder's statistics before ``close()``).
+
+        ``name`` must not be ``esu.config`` or ``esu.truth`` (written at ``open()``).
+        """
+        if self._writer is None or self._finished:
+            raise LogFileError(f"LogWriter for {self.path} is not open; call open() first.")
+        if name in (CONFIG_RECORD, TRUTH_RECORD):
+            raise LogArgumentError(f"metadata name {name!r} is written by open(); expected another name")
+        self._writer.add_metadata(name, encode_record(record))
+        self._file.flush()
 
     # ------------------------------------------------------------------ writing
     def write_stabilizer(self, frame: Any) -> None:

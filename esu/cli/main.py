@@ -25,7 +25,9 @@ __all__ = ["main", "COMMANDS"]
 #: name -> (module, one-line help). Order is the order of ``esu --help``.
 COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("esu.cli.cmd_info", "summarise a log: channels, rates, modes, checks, metadata"),
-    "convert": ("esu.cli.cmd_convert", "import CSV / UR RTDE / dSPACE MAT / MDF4 into an ESU MCAP log"),
+    "convert": ("esu.cli.cmd_convert", "import CSV / UR RTDE / dSPACE MAT / MDF4 / foreign MCAP (ROS 2 bags) into an ESU MCAP log"),
+    "record": ("esu.cli.cmd_record", "record the real-time target's UDP stream into an ESU log"),
+    "emulate": ("esu.cli.cmd_emulate", "stream a shipped or simulated run over UDP (loopback) like the target"),
     "simulate": ("esu.cli.cmd_simulate", "run the truth simulator for a scenario and write its log"),
     "plot": ("esu.cli.cmd_plot", "plot the tool error and signals of a log"),
     "identify": ("esu.cli.cmd_identify", "identify platform modes and robot pole-zero pairs from logs"),

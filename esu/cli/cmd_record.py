@@ -1,0 +1,92 @@
+"""``esu record OUT.mcap``: record the real-time target's UDP stream (packet layout 1) into an ESU log."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from pathlib import Path
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the options of ``esu record``."""
+    parser.add_argument("output", metavar="OUT.mcap", help="log to write (overwritten)")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to listen on (default 127.0.0.1; at the rig the interface facing the target)")
+    parser.add_argument("--port", type=int, default=50_000, help="UDP port (default 50000; 0 = any free port)")
+    parser.add_argument("--fs-hz", type=float, default=5000.0, help="stabilizer sample rate [Hz] (default 5000)")
+    parser.add_argument("--config", metavar="RUN.json",
+                        help="run configuration merged into esu.config (d_m, force constants, controller, ...)")
+    parser.add_argument("--duration-s", type=float, help="stop after this many seconds")
+    parser.add_argument("--idle-timeout-s", type=float,
+                        help="stop when no datagram arrived for this long after the first one")
+    parser.add_argument("--flush-interval-s", type=float, default=0.5,
+                        help="log time held before it is written and flushed [s] (default 0.5: a crash loses about "
+                             "this much)")
+    parser.add_argument("--rtde", metavar="ROBOT_IP",
+                        help="also record the robot over RTDE (needs the optional extra: pip install esu-toolkit[rtde])")
+    parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def _status_printer(tty: bool):
+    def show(st) -> None:
+        line = (f"rec {st.elapsed_s:7.1f} s  {st.rate_hz:7.0f} samples/s  {st.samples} samples  drops {st.dropped}  "
+                f"reord {st.reordered}  dup {st.duplicates}  bad {st.malformed}  queue {st.queue_depth}"
+                + (f" (overflow {st.queue_overflows})" if st.queue_overflows else "")
+                + f"  {st.file_bytes / 1e6:.1f} MB")
+        print(("\r" + line + "  ") if tty else line, end="" if tty else "\n", file=sys.stderr, flush=True)
+    return show
+
+
+def run(args: argparse.Namespace) -> int:
+    """Record until SIGINT/SIGTERM, ``--duration-s`` or ``--idle-timeout-s``; print what was recorded."""
+    from esu.cli._common import print_json, progress
+    from logging_io.importers.errors import SourceFileError
+    from logging_io.recorder import Recorder
+
+    if args.rtde:
+        from logging_io.rtde_source import RtdeNotWiredError, require_ur_rtde
+
+        require_ur_rtde()
+        raise RtdeNotWiredError(
+            "--rtde: ur-rtde is installed, but recording RTDE alongside the UDP stream is not wired into the "
+            "recorder in this version; record the robot with ur-rtde's own recorder and join it with "
+            "`esu convert --robot robot.csv`")
+    config = {}
+    if args.config:
+        try:
+            config = json.loads(Path(args.config).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise SourceFileError(f"cannot read the run configuration {args.config!r}: {exc}; expected a JSON object") from None
+    rec = Recorder(
+        args.output, host=args.host, port=args.port, config=config, fs_hz=args.fs_hz, duration_s=args.duration_s,
+        idle_timeout_s=args.idle_timeout_s, flush_interval_s=args.flush_interval_s,
+        status_interval_s=1.0 if sys.stderr.isatty() else 2.0,
+        on_status=None if args.quiet else _status_printer(sys.stderr.isatty()),
+        on_ready=lambda a: progress(f"esu record: listening on {a[0]}:{a[1]} -> {args.output} "
+                                    "(Ctrl-C or SIGTERM to finish)"),
+    )
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: rec.stop(signal.Signals(signum).name))
+    if hasattr(signal, "SIGXFSZ"):  # a file-size limit must fail the write (EFBIG), not kill the process
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    result = rec.run()
+    if not args.quiet and sys.stderr.isatty():
+        print(file=sys.stderr)
+    if args.json:
+        print_json(result.to_dict())
+        return 0
+    print(f"{args.output}: {result.samples.get('stabilizer', 0)} stabilizer samples, "
+          f"{result.samples.get('robot', 0)} robot states, {result.duration_s:.1f} s, {result.file_bytes / 1e6:.2f} MB "
+          f"(stopped by {result.stopped_by})")
+    for name, st in result.streams.items():
+        print(f"  {name}: {st['received']} datagrams, {st['dropped']} dropped, {st['reordered']} reordered, "
+              f"{st['duplicates']} duplicates, {st['late']} late")
+    if result.malformed or result.wrong_version or result.queue_overflows:
+        print(f"  malformed {result.malformed}, wrong layout version {result.wrong_version}, "
+              f"queue overflows {result.queue_overflows}")
+    return 0
