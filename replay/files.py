@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, TypeVar
 
+from esu.core.jsonio import read_text_file
 from replay.errors import ReplayFileError
-from esu.jsonio import read_text_file
 
 __all__ = ["read_json_file", "load_model", "load_controller", "load_spec", "load_sensor"]
 
@@ -19,17 +19,19 @@ def read_json_file(path: str | Path, parse: Callable[[str], T], what: str) -> T:
 
 
 def load_model(path: str | Path) -> Any:
-    """A :class:`sysid.PlantModel` from JSON (``esu identify -o``); :func:`controller.files.load_plant`."""
-    from controller.files import load_plant
+    """A :class:`esu.core.plant.PlantModel` from JSON (``esu identify -o``); a file that cannot be read
+    raises :class:`ReplayFileError`, a bad document :class:`esu.core.errors.ModelError`."""
+    from esu.core.plant import PlantModel
 
-    return load_plant(path)
+    return read_json_file(path, PlantModel.from_json, "plant model (esu identify -o model.json)")
 
 
 def load_controller(path: str | Path) -> Any:
-    """A :class:`controller.ControllerConfig` from JSON (``esu tune -o``); :func:`controller.files.load_controller`."""
-    from controller.files import load_controller as _load
+    """A :class:`controller.ControllerConfig` from JSON (``esu tune -o``); a file that cannot be read
+    raises :class:`ReplayFileError`, a bad document :class:`controller.ConfigError`."""
+    from controller.config import ControllerConfig
 
-    return _load(path)
+    return read_json_file(path, ControllerConfig.from_json, "controller (esu tune -o controller.json)")
 
 
 def load_spec(path: str | Path) -> Any:

@@ -17,7 +17,8 @@ from controller.files import load_controller, load_plant
 from esu.cli.main import main
 from esu.core.errors import EsuError, ModelError
 from replay.errors import ReplayFileError, ReplayInputError
-from replay.files import load_sensor, load_spec
+from replay.files import load_controller as replay_load_controller
+from replay.files import load_model, load_sensor, load_spec
 from sysid import PlantModel
 
 MODEL = PlantModel.nominal().to_dict()
@@ -137,3 +138,21 @@ def test_cli_gives_one_line_for_a_controller_passed_as_the_model(tmp_path, capsy
     rc = main(["loop", str(ctl), "--plant", str(ctl)])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and "plant model: schema: expected 'esu.PlantModel'" in err and "Traceback" not in err
+
+
+def test_replay_reads_its_inputs_with_its_own_file_error(tmp_path):
+    """esu replay/validate: a missing model or controller is a ReplayFileError (was ControllerFileError)."""
+    with pytest.raises(ReplayFileError, match="cannot read the plant model .*model.json"):
+        load_model(tmp_path / "model.json")
+    with pytest.raises(ReplayFileError, match="cannot read the controller .*ctl.json"):
+        replay_load_controller(tmp_path / "ctl.json")
+    (tmp_path / "model.json").write_text(json.dumps(CTRL))
+    with pytest.raises(ModelError, match="plant model: schema: expected 'esu.PlantModel'"):
+        load_model(tmp_path / "model.json")
+    assert load_model_ok(tmp_path) == PlantModel.nominal()
+
+
+def load_model_ok(tmp_path):
+    p = tmp_path / "ok.json"
+    p.write_text(PlantModel.nominal().to_json())
+    return load_model(p)
