@@ -77,10 +77,24 @@ def _write(path: Path, frames: dict[str, np.ndarray], **kw) -> float:
     return time.perf_counter() - t
 
 
-def _read_toolkit(path: Path):
+def _read_toolkit(path: Path, workers: int | None = None):
     from logging_io import read_log
 
-    return read_log(path, topics=["/esu/stabilizer"]).stabilizer
+    return read_log(path, topics=["/esu/stabilizer"], workers=workers).stabilizer
+
+
+def _threads(path: Path, repeat: int, t_floor: float, decoded: int, n: int) -> None:
+    """The chunk pipeline: read_log with 1 and 2 threads, against the single-core decompression floor."""
+    t1, _ = _best(lambda: _read_toolkit(path, 1), repeat)
+    t2, _ = _best(lambda: _read_toolkit(path, 2), repeat)
+    tracemalloc.start()
+    _read_toolkit(path, 2)
+    peak2 = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    print(f"  read_log workers=1           : {t1:7.3f} s  {n / t1 / 1e6:7.2f} M rows/s  ({t1 / t_floor:.2f} x the "
+          "single-core decompression floor)")
+    print(f"  read_log workers=2           : {t2:7.3f} s  {n / t2 / 1e6:7.2f} M rows/s  ({t2 / t_floor:.2f} x the "
+          f"floor; 2-thread speed-up {t1 / t2:.2f} x; peak {peak2 / 1e6:.1f} MB = {peak2 / decoded:.2f} x decoded)")
 
 
 def _read_with_threshold(path: Path, threshold: int):
@@ -237,6 +251,7 @@ def main(argv=None) -> int:
             print(f"  checks alone (run_checks)    : {t_checks:7.3f} s  (on the decoded frame)")
             rest = t_ours - t_floor - t_cols - t_checks
             print(f"  read_log - the three above   : {rest:7.3f} s  (file reads, index handling, the decode kernel's own work)")
+            _threads(path, args.repeat, t_floor, decoded, n)
             results[kind] = (t_ours, n, size, peak, decoded)
             print(f"  read_log (vectorised)        : {t_ours:7.3f} s  {n / t_ours / 1e6:7.2f} M rows/s  "
                   f"{size / t_ours / 1e6:8.1f} MB/s   peak {peak / 1e6:.1f} MB = {peak / decoded:.2f} x decoded "

@@ -65,7 +65,9 @@ def run(worker: int, workers: int, logs: int, seed: int, timeout: float, keep: s
                         outcome = check_read(path, orig, salvage, trace=False)
                 else:
                     outcome = check_read(path, orig, salvage, trace=False)
-                tally["clean errors" if outcome == "error" else "successes"] += 1
+                name = "clean errors" if outcome == "error" else "successes"
+                tally[name] += 1
+                tally[f"{name} salvage={salvage}"] += 1
             except _Hang:
                 tally["hangs"] += 1
                 failures.append((k, kind, salvage, f"no result after {timeout} s"))
@@ -115,7 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"fuzz campaign: {logs} mutated logs, seed {a.seed}, {a.workers} worker(s), {wall:.0f} s wall, "
           f"load average {os.getloadavg()[0]:.1f}")
     for key in ("cases", "clean errors", "successes", "unhandled", "property violations", "hangs"):
-        print(f"  {key:<20} {tally.get(key, 0)}")
+        extra = ""
+        if key in ("clean errors", "successes"):
+            extra = f"   (salvage=True {tally.get(key + ' salvage=True', 0)}, salvage=False {tally.get(key + ' salvage=False', 0)})"
+        print(f"  {key:<20} {tally.get(key, 0)}{extra}")
     print(f"  {'peak RSS':<20} {max(r['peak_rss_mb'] for r in results):.0f} MB (per worker process)")
     print(f"  {'slowest read':<20} {max(r['slowest_s'] for r in results):.2f} s")
     for k, kind, salvage, what in failures[:20]:

@@ -45,6 +45,7 @@ from logging_io.errors import (
 )
 from logging_io.log import ChannelInfo, Log
 from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD, check_schema_version, decode_record, parse_config
+from logging_io.pipeline import MIN_CHUNKS_FOR_THREADS, ChunkPrefetcher, default_workers
 from logging_io.scatter import COMPILED_MIN_ROWS
 from logging_io.scan import FilePlan, Loss, data_section_crc, read_chunk_data, scan_indexed, scan_linear
 from logging_io.schema import (
@@ -321,6 +322,7 @@ def read_log(
     *,
     max_chunk_bytes: int = DEFAULT_MAX_CHUNK_BYTES,
     use_index: bool = True,
+    workers: int | None = None,
 ) -> Log:
     """Read an MCAP log into one DataFrame per topic, with metadata and checks.
 
@@ -342,6 +344,11 @@ def read_log(
     use_index : bool
         True (default): use the summary and indexes when the file has usable ones. False: walk
         the file record by record (what a crashed writer's file gets anyway).
+    workers : int, optional
+        Threads (default: every core this process may use). With 2 or more, ``workers - 1``
+        threads read and decompress chunks ahead while this thread decodes them in file order
+        (files of at least 4 chunks); the result is identical to ``workers=1``, which does
+        everything in this thread.
 
     Returns
     -------
@@ -353,14 +360,19 @@ def read_log(
                                    f"found {value!r}")
     if start is not None and end is not None and not start < end:
         raise LogArgumentError(f"read_log: expected start < end [s]; found start={start}, end={end}")
+    if workers is None:
+        workers = default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 256:
+        raise LogArgumentError(f"read_log workers: expected an integer from 1 to 256 (threads); found {workers!r}")
     if not isinstance(max_chunk_bytes, int) or max_chunk_bytes < 1024:
         raise LogArgumentError(f"read_log max_chunk_bytes: expected an integer >= 1024; found {max_chunk_bytes!r}")
     f, size = _open(path)
     with f:
         plan = _plan(f, size, max_chunk_bytes, use_index)
         # the data-section CRC covers what no other checksum does (metadata, schemas, channels,
-        # messages outside chunks): computed in a thread while the chunks are decoded
-        crc_job = _CrcJob(str(path), plan.data_end) if plan.data_end is not None and plan.data_crc else None
+        # messages outside chunks): computed in a thread while the chunks are decoded (workers > 1)
+        crc_job = (_CrcJob(str(path), plan.data_end, threaded=workers > 1)
+                   if plan.data_end is not None and plan.data_crc else None)
         losses = list(plan.losses)
         metadata = plan.metadata
         config, truth, damaged_metadata = _read_metadata(metadata, losses)
@@ -378,25 +390,46 @@ def read_log(
         # (at most 16 MiB up front: a larger chunk gets its own buffer once its zstd frame confirms its size)
         scratch = bytearray(min(max((r.uncompressed_size for r in plan.chunks), default=0), 16 << 20))
         packed = bytearray(min(max((r.compressed_size + 128 for r in plan.chunks), default=0), 16 << 20))
-        for ref in _unique_chunks(plan.chunks, losses, t0):
+        refs = _unique_chunks(plan.chunks, losses, t0)
+
+        def skip(ref: ChunkRef) -> str | None:
             if ref.message_index is not None and (ref.end_time < lo or ref.start_time >= hi):
-                for cid, e in ref.message_index.items():  # outside the window; too late for int64 is a loss
-                    if channels.kind(cid) is not None:
-                        decoder._late(cid, e["log_time"])
-                continue
+                return "window"
             if (ref.message_index and decoder.index_covers(ref.uncompressed_size, ref.message_index)
                     and not any(channels.kind(c) for c in ref.message_index)):
-                continue  # no wanted channel in this chunk: do not even decompress it
-            try:
-                buf = decompress(ref, read_chunk_data(f, ref, packed, size), max_chunk_bytes, scratch)
-                decoder.chunk(buf, ref)
-            except (ChunkDamage, LogSizeError) as exc:
-                if isinstance(exc, LogSizeError) and not salvage:
-                    raise
-                losses.append(Loss(
-                    "damaged_chunk", f"{ref.describe(t0)} skipped: {exc}",
-                    ref.file_offset, ref.compressed_size, ref.start_time, ref.end_time,
-                ))
+                return "unwanted"  # no wanted channel in this chunk: do not even decompress it
+            return None
+
+        ahead = None
+        if workers > 1 and len(refs) >= MIN_CHUNKS_FOR_THREADS:
+            ahead = ChunkPrefetcher(str(path), [r for r in refs if skip(r) is None], max_chunk_bytes, size,
+                                    workers - 1)
+        try:
+            for ref in refs:
+                why = skip(ref)  # asked again: a channel record met inside a chunk may change it
+                if why is not None:
+                    if ahead is not None:
+                        ahead.discard(ref)
+                    if why == "window":
+                        for cid, e in ref.message_index.items():  # too late for int64 is a loss
+                            if channels.kind(cid) is not None:
+                                decoder._late(cid, e["log_time"])
+                    continue
+                try:
+                    buf = ahead.get(ref) if ahead is not None else None
+                    if buf is None:
+                        buf = decompress(ref, read_chunk_data(f, ref, packed, size), max_chunk_bytes, scratch)
+                    decoder.chunk(buf, ref)
+                except (ChunkDamage, LogSizeError) as exc:
+                    if isinstance(exc, LogSizeError) and not salvage:
+                        raise
+                    losses.append(Loss(
+                        "damaged_chunk", f"{ref.describe(t0)} skipped: {exc}",
+                        ref.file_offset, ref.compressed_size, ref.start_time, ref.end_time,
+                    ))
+        finally:
+            if ahead is not None:
+                ahead.close()
 
     for ref, declared, found in decoder.index_damage:
         same = declared == found
@@ -436,15 +469,18 @@ def read_log(
 
 
 class _CrcJob:
-    """CRC32 of the file's bytes ``[0, end)`` computed in a background thread."""
+    """CRC32 of the file's bytes ``[0, end)``: in a background thread, or (``threaded=False``)
+    in the calling thread when the result is asked for."""
 
-    def __init__(self, path: str, end: int) -> None:
+    def __init__(self, path: str, end: int, threaded: bool = True) -> None:
         import threading
 
         self._value: int | None = None
         self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, args=(path, end), daemon=True)
-        self._thread.start()
+        self._args = (path, end)
+        self._thread = threading.Thread(target=self._run, args=self._args, daemon=True) if threaded else None
+        if self._thread is not None:
+            self._thread.start()
 
     def _run(self, path: str, end: int) -> None:
         try:
@@ -454,7 +490,10 @@ class _CrcJob:
 
     def result(self) -> int | None:
         """The CRC, or ``None`` when the file could not be read again."""
-        self._thread.join()
+        if self._thread is None:
+            self._run(*self._args)
+        else:
+            self._thread.join()
         return self._value
 
 

@@ -271,23 +271,26 @@ def _loose_log(path, fr, recs, *, with_robot: bool = False):
 def test_messages_outside_chunks_are_read_vectorised_and_memory_bounded(tmp_path):
     """30 s of 5 kHz loose messages (20 MB): before, 150 s of them took 95 s CPU and 2.9 GB RSS
     here (one Python object each); now they are read in pseudo-chunks of at most 4 MiB."""
+    from logging_io.pipeline import in_flight
     from logging_io.scan import LOOSE_RUN_BYTES
 
     fr, recs = _stab_records(30.0)
     p = tmp_path / "loose.mcap"
     _loose_log(p, fr, recs)
-    tracemalloc.start()
-    log, warned = _read(p)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
-    assert warned == []
-    stab = log.stabilizer
-    for c in ("counter", "x_l", "i_meas_r", "mode", "log_time_ns"):
-        np.testing.assert_array_equal(stab[c].to_numpy(), np.asarray(fr[c]), err_msg=c)
-    assert log.topics["/note"]["log_time_ns"].tolist() == fr["log_time_ns"][::1000].tolist()
-    decoded = sum(a.nbytes for a in (stab[c].to_numpy() for c in stab.columns))
-    # the columns, plus one pseudo-chunk buffer and the per-message index (16 B a message)
-    assert peak < 1.5 * decoded + 2 * LOOSE_RUN_BYTES + 16 * len(stab), (peak, decoded)
+    for workers in (1, 2):
+        tracemalloc.start()
+        log, warned = _read(p, workers=workers)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert warned == []
+        stab = log.stabilizer
+        for c in ("counter", "x_l", "i_meas_r", "mode", "log_time_ns"):
+            np.testing.assert_array_equal(stab[c].to_numpy(), np.asarray(fr[c]), err_msg=c)
+        assert log.topics["/note"]["log_time_ns"].tolist() == fr["log_time_ns"][::1000].tolist()
+        decoded = sum(a.nbytes for a in (stab[c].to_numpy() for c in stab.columns))
+        # the columns, one pseudo-chunk buffer (+ those decompressed ahead), the index (16 B a message)
+        bound = 1.5 * decoded + (2 + in_flight(workers)) * LOOSE_RUN_BYTES + 16 * len(stab)
+        assert peak < bound, (workers, peak, decoded)
 
 
 # ---------------------------------------------------------------- 3. a flipped chunk opcode, no summary

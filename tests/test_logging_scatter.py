@@ -4,6 +4,7 @@ and the writer's zstd level."""
 from __future__ import annotations
 
 import struct
+import warnings
 
 import numpy as np
 import pytest
@@ -221,3 +222,31 @@ def test_compiled_and_numpy_paths_agree_on_damage(three_channel_log, tmp_path, m
         p.write_bytes(bytes(blob))
         a, b = _read_both_ways(p, monkeypatch)
         _assert_same(a, b)
+
+
+def _read_with_workers(path, workers, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            return read_log(path, workers=workers, **kw)
+        except Exception as exc:  # noqa: BLE001 - both ways must fail alike
+            return f"{type(exc).__name__}: {exc}"
+
+
+@pytest.mark.parametrize("kw", [{}, {"start": 0.3, "end": 1.7}, {"topics": ["/robot/state"]}, {"use_index": False},
+                                {"salvage": False}], ids=["all", "window", "topic", "linear", "no-salvage"])
+def test_threaded_chunk_pipeline_is_bit_identical_to_one_thread(three_channel_log, tmp_path, kw):
+    """read_log(workers=1) does everything in the calling thread; workers=2 and 4 decompress
+    ahead in threads: same frames (every byte), same checks, same errors, damaged files too."""
+    path, chunks = three_channel_log
+    assert len(chunks) >= 8  # enough chunks for the threads to start
+    data = path.read_bytes()
+    ci = chunks[len(chunks) // 2]
+    bad = bytearray(data)
+    bad[ci.chunk_start_offset + ci.chunk_length - ci.compressed_size // 2] ^= 0x20  # one damaged chunk
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(bad))
+    for p in (path, damaged):
+        one = _read_with_workers(p, 1, **kw)
+        for workers in (2, 4):
+            _assert_same(one, _read_with_workers(p, workers, **kw))
