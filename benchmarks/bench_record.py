@@ -45,6 +45,7 @@ def bench_recorder(duration_s: float, tmp: Path) -> None:
     stab, robot = fr["/esu/stabilizer"], fr["/robot/state"]
     path = tmp / "recorded.mcap"
     code = "import sys; from esu.cli.main import main; sys.exit(main(sys.argv[1:]))"
+    t_rec0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-c", code, "record", str(path), "--port", "0", "--quiet", "--json",
                              "--idle-timeout-s", "2"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
@@ -73,10 +74,10 @@ def bench_recorder(duration_s: float, tmp: Path) -> None:
     watcher = threading.Thread(target=watch, daemon=True)
     watcher.start()
     em = Emulator(stab, robot, port=port)
-    t_send0 = time.monotonic()
     sent = em.run()
+    t_send0 = sent.t0_monotonic  # when the first datagram was due; due times follow the stamps
     _pid, status, usage = os.wait4(proc.pid, 0)
-    wall = time.monotonic() - t_send0
+    wall = time.monotonic() - t_rec0
     proc.returncode = os.waitstatus_to_exitcode(status)
     out = proc.stdout.read()
     done.set()
@@ -90,7 +91,7 @@ def bench_recorder(duration_s: float, tmp: Path) -> None:
           f"{sent.datagrams['robot']} datagrams sent in {sent.wall_s:.1f} s")
     print(f"  dropped {st['dropped']}, reordered {st['reordered']}, duplicates {st['duplicates']}, late {st['late']}, "
           f"queue overflows {result['queue_overflows']}, malformed {result['malformed']}")
-    print(f"  recorder CPU {cpu:.1f} s over {wall:.1f} s wall = {100 * cpu / wall:.1f} % of one core "
+    print(f"  recorder CPU {cpu:.1f} s over {wall:.1f} s wall (start-up and the 2 s idle stop included) = {100 * cpu / wall:.1f} % of one core "
           f"(user {usage.ru_utime:.1f} s, system {usage.ru_stime:.1f} s, max RSS {usage.ru_maxrss / 1024:.0f} MB)")
     size = path.stat().st_size
     n = result["samples"]["stabilizer"]

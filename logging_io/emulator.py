@@ -9,12 +9,13 @@ accepted: the emulator is for trying the recorder without a rig, not for sending
 
 from __future__ import annotations
 
+import heapq
 import ipaddress
 import socket
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -79,6 +80,7 @@ class EmulatorResult:
     last_sample: int = -1  # index of the last stabilizer sample sent (for prefix checks)
     malformed: int = 0
     wall_s: float = 0.0
+    t0_monotonic: float = 0.0  # time.monotonic() when the first datagram was due
 
 
 class Emulator:
@@ -130,20 +132,22 @@ class Emulator:
         """Stop sending (from another thread)."""
         self._stop.set()
 
-    def _schedule(self) -> list[tuple[int, int, int, bytes, int]]:
-        """(due stamp [ns], kind, sequence, datagram, last stabilizer index) in send order."""
+    def _schedule(self) -> Iterator[tuple[int, int, int, bytes, int]]:
+        """(due stamp [ns], kind, sequence, datagram, last stabilizer index) in send order, made as sent."""
         kw = {} if self.version is None else {"version": self.version}
-        out = []
-        for seq, lo in enumerate(range(0, self.stab.shape[0], self.n)):
-            part = self.stab[lo:lo + self.n]
-            out.append((int(part["stamp_ns"][-1]), KIND_STABILIZER, seq, encode(KIND_STABILIZER, seq, part, **kw),
-                        lo + part.shape[0] - 1))
-        if self.robot is not None:
-            for seq in range(self.robot.shape[0]):
-                out.append((int(self.robot["stamp_ns"][seq]), KIND_ROBOT, seq,
-                            encode(KIND_ROBOT, seq, self.robot[seq:seq + 1], **kw), -1))
-            out.sort(key=lambda x: x[0])
-        return out
+
+        def stabilizer() -> Iterator[tuple[int, int, int, bytes, int]]:
+            for seq, lo in enumerate(range(0, self.stab.shape[0], self.n)):
+                part = self.stab[lo:lo + self.n]
+                yield (int(part["stamp_ns"][-1]), KIND_STABILIZER, seq, encode(KIND_STABILIZER, seq, part, **kw),
+                       lo + part.shape[0] - 1)
+
+        def robot() -> Iterator[tuple[int, int, int, bytes, int]]:
+            for seq in range(0 if self.robot is None else self.robot.shape[0]):
+                yield (int(self.robot["stamp_ns"][seq]), KIND_ROBOT, seq,
+                       encode(KIND_ROBOT, seq, self.robot[seq:seq + 1], **kw), -1)
+
+        return heapq.merge(stabilizer(), robot(), key=lambda x: x[0])
 
     def run(self, on_progress: Callable[[EmulatorResult], None] | None = None) -> EmulatorResult:
         """Send everything (or until :meth:`stop`); returns what was sent."""
@@ -151,13 +155,15 @@ class Emulator:
         res = self.result = EmulatorResult({"stabilizer": 0, "robot": 0}, {"stabilizer": 0, "robot": 0})
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 << 20)
-        schedule = self._schedule()
-        t0_stamp = schedule[0][0]
-        t0 = time.monotonic()
+        first = [int(self.stab["stamp_ns"][min(self.n, self.stab.shape[0]) - 1])]
+        if self.robot is not None:
+            first.append(int(self.robot["stamp_ns"][0]))
+        t0_stamp = min(first)
+        t0 = res.t0_monotonic = time.monotonic()
         held: tuple[bytes, int] | None = None
         sent_dg = 0
         try:
-            for due, kind, seq, data, last in schedule:
+            for due, kind, seq, data, last in self._schedule():
                 if self._stop.is_set():
                     break
                 if self.speed > 0:

@@ -3,9 +3,8 @@
 A receiver thread reads the socket into a bounded queue (a full queue counts the datagram as a
 queue overflow); the recording loop decodes the datagrams, orders them by their sequence counter
 (:class:`~logging_io.sequence.SequenceTracker`: drops, reorders, duplicates, late ones) and
-writes the samples in blocks through :class:`~logging_io.LogWriter`, which flushes whatever spans
-``flush_interval_s`` of log time, so a killed recorder (SIGKILL, power loss) loses about that much
-plus one block. :meth:`Recorder.stop` (the CLI calls it on SIGINT/SIGTERM) drains the queue and
+writes the samples through :class:`~logging_io.LogWriter`, flushing them as one chunk every
+``flush_interval_s``, so a killed recorder (SIGKILL, power loss) loses about that much. :meth:`Recorder.stop` (the CLI calls it on SIGINT/SIGTERM) drains the queue and
 closes the file with its summary. A full disk stops the recording: what reached the disk is a
 readable (salvageable) log and :class:`RecorderDiskFullError` says so.
 
@@ -114,9 +113,10 @@ class Recorder:
     queue_size : int
         Datagrams the receiver may hold before overflowing (8192 = 16 s at 500 datagrams/s).
     flush_interval_s : float
-        Log time [s] held before it is written and flushed (bounds what a kill loses).
-    block_s : float
-        Wall time [s] between writes of the received samples.
+        Wall time [s] between writes: every write hands all samples received so far to
+        ``LogWriter`` and flushes them as one chunk of all channels in time order (0.5 s = 2500
+        stabilizer samples, ~330 kB before compression). A killed recorder loses at most about
+        this much plus any backlog in the queue.
     window : int
         Sequence numbers a gap is held open for a late datagram.
     on_status : callable, optional
@@ -137,7 +137,6 @@ class Recorder:
         idle_timeout_s: float | None = None,
         queue_size: int = 8192,
         flush_interval_s: float = 0.5,
-        block_s: float = 0.05,
         window: int = 64,
         status_interval_s: float = 0.5,
         on_status: Callable[[RecorderStatus], None] | None = None,
@@ -148,7 +147,7 @@ class Recorder:
         self.config = dict(config or {})
         self.fs_hz = fs_hz
         self.duration_s, self.idle_timeout_s = duration_s, idle_timeout_s
-        self.queue_size, self.flush_interval_s, self.block_s = queue_size, flush_interval_s, block_s
+        self.queue_size, self.flush_interval_s = queue_size, flush_interval_s
         self.window, self.status_interval_s = window, status_interval_s
         self.on_status, self.on_ready = on_status, on_ready
         self._stop = threading.Event()
@@ -209,7 +208,7 @@ class Recorder:
         written = {k: 0 for k in _NAMES}
         t_start = time.monotonic()
         last_rx = None
-        next_block = t_start + self.block_s
+        next_block = t_start + self.flush_interval_s
         next_status = t_start + self.status_interval_s
         last_status = (t_start, 0)
         error: Exception | None = None
@@ -225,11 +224,14 @@ class Recorder:
                 samples = np.concatenate(pending[k])
                 pending[k] = []
                 if writer is None:
-                    writer = LogWriter(self.path, self._config(samples, k), flush_interval_s=self.flush_interval_s)
+                    # the recorder flushes on its own schedule: LogWriter's log-time trigger is set out of reach
+                    writer = LogWriter(self.path, self._config(samples, k), flush_interval_s=10 * 86400.0)
                     writer.open()
-                frame = samples_to_frame(k, samples)
-                (writer.write_stabilizer if k == KIND_STABILIZER else writer.write_robot_state)(frame)
+                (writer.write_stabilizer if k == KIND_STABILIZER else writer.write_robot_state)(
+                    samples_to_frame(k, samples))
                 written[k] += samples.shape[0]
+            if writer is not None:
+                writer.flush()
 
         try:
             while True:
@@ -263,7 +265,7 @@ class Recorder:
                 now = time.monotonic()
                 if now >= next_block:
                     write_block()
-                    next_block = now + self.block_s
+                    next_block = now + self.flush_interval_s
                 if now >= next_status and self.on_status:
                     n = sum(written.values())
                     self.on_status(self._status(now - t_start, n, (n - last_status[1]) / max(now - last_status[0], 1e-9),

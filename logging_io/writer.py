@@ -186,6 +186,17 @@ class LogWriter:
             finally:  # also when finishing fails (a full disk): release the file and its lock
                 self._file.close()
 
+    def flush(self) -> None:
+        """Write everything pending now, in time order, as chunks, and flush the file.
+
+        For a writer that keeps its own schedule (``esu record`` flushes every 0.5 s of wall time,
+        one chunk of all channels each time, with a ``flush_interval_s`` too long to trigger).
+        """
+        if self._writer is None or self._finished:
+            raise LogFileError(f"LogWriter for {self.path} is not open; call open() first.")
+        self._flush(everything=True)
+        self._file.flush()
+
     def write_metadata(self, name: str, record: Mapping[str, Any]) -> None:
         """Write a metadata record ``{"json": ...}`` now (e.g. a recorder's statistics before ``close()``).
 

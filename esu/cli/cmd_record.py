@@ -24,8 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--idle-timeout-s", type=float,
                         help="stop when no datagram arrived for this long after the first one")
     parser.add_argument("--flush-interval-s", type=float, default=0.5,
-                        help="log time held before it is written and flushed [s] (default 0.5: a crash loses about "
-                             "this much)")
+                        help="seconds between writes: each write flushes what was received as one chunk (default "
+                             "0.5: a crash loses about that much)")
     parser.add_argument("--rtde", metavar="ROBOT_IP",
                         help="also record the robot over RTDE (needs the optional extra: pip install esu-toolkit[rtde])")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
