@@ -181,7 +181,7 @@ class _Decoder:
             self.schema_cols[cid] = SchemaCollector(schema, self.counts.get(cid, 0), self.t0)
         return self.schema_cols[cid]
 
-    def _late(self, cid: int, log_time: np.ndarray) -> None:
+    def count_late(self, cid: int, log_time: np.ndarray) -> None:
         """Count the messages whose log time int64 cannot hold (the window never keeps them)."""
         k = int(np.count_nonzero(log_time >= np.uint64(TIME_LIMIT_NS))) if log_time.shape[0] else 0
         if k:
@@ -199,7 +199,7 @@ class _Decoder:
     def _add(self, cid: int, schema: MessageSchema, recs: np.ndarray) -> None:
         """Collect the records inside the time window ``lo <= log_time < hi``."""
         t = recs["log_time"]
-        self._late(cid, t)
+        self.count_late(cid, t)
         if recs.shape[0] and not (t.min() >= self.lo and t.max() < self.hi):
             recs = recs[(t >= self.lo) & (t < self.hi)]
         self._schema_collector(cid, schema).add(recs)
@@ -247,7 +247,7 @@ class _Decoder:
                         for col, got in staged:
                             col.commit(got)
                         for cid, _, e in work:
-                            self._late(cid, e["log_time"])
+                            self.count_late(cid, e["log_time"])
                         return
                 except ChunkDamage:  # the index is wrong but the (CRC-checked) records may be fine
                     self._walk(buf, ref)
@@ -388,7 +388,7 @@ def read_log(
         decoder = _Decoder(plan, channels, lo, hi, _wanted_counts(plan, channels, lo, hi), t0)
         # one decompression buffer, reused chunk after chunk (each chunk is copied out before the next)
         # (at most 16 MiB up front: a larger chunk gets its own buffer once its zstd frame confirms its size)
-        scratch = bytearray(min(max((r.uncompressed_size for r in plan.chunks), default=0), 16 << 20))
+        scratch = bytearray(min(max((r.uncompressed_size for r in plan.chunks if not r.loose), default=0), 16 << 20))
         packed = bytearray(min(max((r.compressed_size + 128 for r in plan.chunks), default=0), 16 << 20))
         refs = _unique_chunks(plan.chunks, losses, t0)
 
@@ -413,7 +413,7 @@ def read_log(
                     if why == "window":
                         for cid, e in ref.message_index.items():  # too late for int64 is a loss
                             if channels.kind(cid) is not None:
-                                decoder._late(cid, e["log_time"])
+                                decoder.count_late(cid, e["log_time"])
                     continue
                 try:
                     buf = ahead.get(ref) if ahead is not None else None

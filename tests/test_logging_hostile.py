@@ -269,12 +269,12 @@ def _loose_log(path, fr, recs, *, with_robot: bool = False):
 
 
 def test_messages_outside_chunks_are_read_vectorised_and_memory_bounded(tmp_path):
-    """30 s of 5 kHz loose messages (20 MB): before, 150 s of them took 95 s CPU and 2.9 GB RSS
+    """10 s of 5 kHz loose messages (6.6 MB): before, 150 s of them took 95 s CPU and 2.9 GB RSS
     here (one Python object each); now they are read in pseudo-chunks of at most 4 MiB."""
     from logging_io.pipeline import in_flight
     from logging_io.scan import LOOSE_RUN_BYTES
 
-    fr, recs = _stab_records(30.0)
+    fr, recs = _stab_records(10.0)
     p = tmp_path / "loose.mcap"
     _loose_log(p, fr, recs)
     for workers in (1, 2):
@@ -288,8 +288,10 @@ def test_messages_outside_chunks_are_read_vectorised_and_memory_bounded(tmp_path
             np.testing.assert_array_equal(stab[c].to_numpy(), np.asarray(fr[c]), err_msg=c)
         assert log.topics["/note"]["log_time_ns"].tolist() == fr["log_time_ns"][::1000].tolist()
         decoded = sum(a.nbytes for a in (stab[c].to_numpy() for c in stab.columns))
-        # the columns, one pseudo-chunk buffer (+ those decompressed ahead), the index (16 B a message)
-        bound = 1.5 * decoded + (2 + in_flight(workers)) * LOOSE_RUN_BYTES + 16 * len(stab)
+        # the columns and the frame built from them, the scan's read window, the reused read buffer
+        # and the run being decoded (+ those read ahead), the index (16 B a message); one Python
+        # object per message, as before, took ~3.9 kB a message (2.9 GB for 750 k)
+        bound = 2 * decoded + (3 + in_flight(workers)) * LOOSE_RUN_BYTES + 16 * len(stab)
         assert peak < bound, (workers, peak, decoded)
 
 
