@@ -369,10 +369,6 @@ def read_log(
     f, size = _open(path)
     with f:
         plan = _plan(f, size, max_chunk_bytes, use_index)
-        # the data-section CRC covers what no other checksum does (metadata, schemas, channels,
-        # messages outside chunks): computed in a thread while the chunks are decoded (workers > 1)
-        crc_job = (_CrcJob(str(path), plan.data_end, threaded=workers > 1)
-                   if plan.data_end is not None and plan.data_crc else None)
         losses = list(plan.losses)
         metadata = plan.metadata
         config, truth, damaged_metadata = _read_metadata(metadata, losses)
@@ -400,6 +396,11 @@ def read_log(
                 return "unwanted"  # no wanted channel in this chunk: do not even decompress it
             return None
 
+        # the data-section CRC covers what no other checksum does (metadata, schemas, channels,
+        # messages outside chunks): computed in a thread while the chunks are decoded (workers > 1)
+        crc_job = (_CrcJob(str(path), plan.data_end, threaded=workers > 1)
+                   if plan.data_end is not None and plan.data_crc else None)
+        data_crc = None
         ahead = None
         if workers > 1 and len(refs) >= MIN_CHUNKS_FOR_THREADS:
             ahead = ChunkPrefetcher(str(path), [r for r in refs if skip(r) is None], max_chunk_bytes, size,
@@ -427,9 +428,11 @@ def read_log(
                         "damaged_chunk", f"{ref.describe(t0)} skipped: {exc}",
                         ref.file_offset, ref.compressed_size, ref.start_time, ref.end_time,
                     ))
-        finally:
+        finally:  # no thread outlives the call, also when it raises
             if ahead is not None:
                 ahead.close()
+            if crc_job is not None:
+                data_crc = crc_job.result()
 
     for ref, declared, found in decoder.index_damage:
         same = declared == found
@@ -450,7 +453,7 @@ def read_log(
         losses.append(Loss("malformed", f"{count} messages on {plan.channels[cid].topic!r} do not match "
                                         f"their schema (wrong size or header) and were skipped", 0, 0))
     if crc_job is not None:
-        _check_data_crc(plan, crc_job.result(), losses)
+        _check_data_crc(plan, data_crc, losses)
     frames, infos = _frames(plan, decoder, t0)
     if wanted is not None:
         missing = sorted(wanted - set(frames))
