@@ -3,6 +3,7 @@
 Works on numpy arrays and pandas DataFrames handed over by its caller; never reads files.
 """
 
+from sysid.api import identify
 from sysid.bootstrap import BootstrapResult, bootstrap_periods
 from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.coordinates import currents_to_dof_forces, dof_forces_to_currents, sensors_to_dof
@@ -61,6 +62,7 @@ __all__ = [
     "frf_two_stage",
     "frf_welch",
     "frf_welch_matrix",
+    "identify",
     "identify_log",
     "identify_windows",
     "log_chirp",

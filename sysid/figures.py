@@ -37,8 +37,12 @@ def fit_band(idf: DofIdentifier, f_hz: np.ndarray, *, n_draws: int = 200, seed: 
 
 
 def bode_figure(idf: DofIdentifier, *, title: str = "", unit: str = "m/N"):
-    """Bode plot: measured FRF with ±2 sigma bars, the fitted model and its 95 % confidence band."""
-    frf = idf.frf_
+    """Bode plot: measured FRF with ±2 sigma bars, the fitted model and its 95 % confidence band.
+
+    For ``lpm`` FRFs the points are the local polynomial estimates on disjoint windows
+    (``Frf.smooth``): the fitted lines themselves scatter like single-record spectra.
+    """
+    frf = idf.frf_.smooth if idf.frf_.smooth is not None else idf.frf_
     fit = idf.fits_[idf.order_]
     f = np.geomspace(frf.f_hz.min(), frf.f_hz.max(), 800)
     H = model_response(fit.theta, f, 1.0 / frf.fs_hz)

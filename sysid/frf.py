@@ -51,6 +51,10 @@ class Frf:
         Real degrees of freedom ``nu`` of each line's variance estimate (``var ~ sigma^2 chi2_nu / nu``);
         ``inf`` when the variance is taken as known. :func:`sysid.ml.ml_fit` then uses the Student-t
         likelihood that an estimated variance implies instead of the Gaussian one.
+    smooth : Frf or None
+        A smoothed estimate of the same response on fewer lines, for start values (rational fits,
+        stabilization diagram) where the lines themselves scatter line to line (``lpm``: the local
+        polynomial ``g_0`` on disjoint windows); ``None`` when the lines are smooth already.
     """
 
     f_hz: np.ndarray
@@ -62,12 +66,14 @@ class Frf:
     fs_hz: float
     u_power: np.ndarray
     var_dof: float = math.inf
+    smooth: "Frf | None" = None
 
     def band(self, f_lo_hz: float, f_hi_hz: float) -> "Frf":
         """The lines with ``f_lo_hz <= f <= f_hi_hz``."""
         m = (self.f_hz >= f_lo_hz) & (self.f_hz <= f_hi_hz)
+        smooth = None if self.smooth is None else self.smooth.band(f_lo_hz, f_hi_hz)
         return replace(self, f_hz=self.f_hz[m], H=self.H[m], var=self.var[m], coherence=self.coherence[m],
-                       u_power=self.u_power[m])
+                       u_power=self.u_power[m], smooth=smooth)
 
     @property
     def std(self) -> np.ndarray:

@@ -18,7 +18,9 @@ import numpy as np
 from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.errors import SysidError, SysidWarning
 from sysid.frf import Frf, discard_for_settling, frf_periodic, frf_welch, transient_periods
+from sysid.input_checks import check_band_excited, check_not_clipped, check_not_swapped, check_series
 from sysid.lpm import frf_lpm
+from sysid.measured import PERIODIC_RHO, detect_period, measured_description
 from sysid.ml import MlFit, ml_fit
 from sysid.model import DofModel, PlatformMode, RobotPair
 from sysid.rational import complex_modes
@@ -81,9 +83,10 @@ class DofIdentifier:
     estimator : {"auto", "periodic", "lpm", "H1", "H2", "Hv", "two-stage", "indirect"}
         FRF estimator. ``auto``: ``indirect`` when the excitation ``r`` and the controller are
         both given (closed loop, fitted in the closed-loop domain), else ``periodic`` when the
-        excitation description says periodic, else ``two-stage`` when ``r`` is given, else ``lpm``
-        (local polynomial method, :func:`sysid.lpm.frf_lpm`: any excitation, full resolution,
-        leakage removed, honest per-line variance). ``H1``/``H2``/``Hv`` are Welch estimates
+        excitation is periodic (described, ``n_periods``, or detected on the measured ``r`` or ``u``),
+        else ``lpm`` (local polynomial method, :func:`sysid.lpm.frf_lpm`: any excitation, full
+        resolution, leakage removed, honest per-line variance; with ``r`` given, the closed-loop
+        form ``T_yr / T_ur``). ``two-stage`` is the Welch form of ``T_yr / T_ur``. ``H1``/``H2``/``Hv`` are Welch estimates
         (leakage-biased on lightly damped modes; kept for comparison).
     nperseg : int or None
         Welch segment length [samples] (default: ``fs / resolution_hz`` or ``n // 8``).
@@ -105,6 +108,11 @@ class DofIdentifier:
     subspace_check : bool
         Cross-check the modes with decimated PO-MOESP on the time data (open loop only; in closed
         loop a direct subspace fit is biased like any direct method).
+    n_periods : int or None
+        The record holds this many whole excitation periods (overrides a description's period;
+        for data without one). ``None``: without a description the period is detected on the
+        measured excitation ``r`` (or the input ``u``) by :func:`sysid.measured.detect_period`; a
+        non-periodic channel goes to the local polynomial method.
 
     Attributes
     ----------
@@ -127,6 +135,9 @@ class DofIdentifier:
         Everything suspicious (also issued as :class:`SysidWarning`).
     band_hz_ : (float, float)
         Band actually fitted.
+    excitation_ : dict
+        The excitation description used: the one given, one from ``n_periods``, or one detected on
+        the measured channel (``source`` says which); empty for non-periodic excitation.
     settle_periods_ : int
         Leading excitation periods dropped as transient (periodic estimators).
     """
@@ -135,7 +146,7 @@ class DofIdentifier:
                  max_pairs: int = 2, estimator: str = "auto", nperseg: int | None = None,
                  resolution_hz: float | None = None, settle_s: float | str = 5.0, fit_delay: bool = True,
                  min_coherence: float = 0.5, holdout_fraction: float = 0.2, max_lag: int = 100,
-                 subspace_check: bool = True) -> None:
+                 subspace_check: bool = True, n_periods: int | None = None) -> None:
         self.band_hz = band_hz
         self.n_pairs = n_pairs
         self.max_pairs = max_pairs
@@ -148,6 +159,7 @@ class DofIdentifier:
         self.holdout_fraction = holdout_fraction
         self.max_lag = max_lag
         self.subspace_check = subspace_check
+        self.n_periods = n_periods
 
     # ------------------------------------------------------------------------------------
     def _warn(self, msg: str) -> None:
@@ -168,6 +180,26 @@ class DofIdentifier:
         self.settle_periods_ = discard_for_settling(N, n_per, fs_hz, self.settle_s)
         return n_per, self.settle_periods_
 
+    def _excitation(self, excitation, u, r, fs_hz) -> dict[str, Any]:
+        """The excitation description: given, from ``n_periods``, or detected on the measured channel."""
+        desc = dict(excitation or {})
+        x, name = (r, "excitation r") if r is not None else (u, "input u")
+        if self.n_periods is not None:
+            P = self.n_periods
+            if not (isinstance(P, (int, np.integer)) and P >= 2 and x.size // P >= 8):
+                raise SysidError(f"n_periods must be a whole number >= 2 of periods of at least 8 samples in the "
+                                 f"{x.size}-sample record; found {P!r}")
+            N = int(round(x.size / P))
+            found = detect_period(x)
+            if found is not None and abs(found / N - 1) < 0.02:
+                N = found  # the record may be cut a few samples short of whole periods
+            return {**{k: v for k, v in desc.items() if k != "lines"}, "kind": desc.get("kind", "given"),
+                    "periodic": True, "period_samples": N, "n_periods": int(P), "fs_hz": fs_hz,
+                    "source": f"n_periods={P}"}
+        if desc or self.estimator not in ("auto", "periodic", "indirect"):
+            return desc
+        return measured_description(x, fs_hz, source=f"period detected on the measured {name}") or {}
+
     def _frf(self, u, y, fs_hz, excitation, r, controller_frf, n_fit) -> Frf:
         est = self.estimator
         desc = dict(excitation or {})
@@ -176,12 +208,17 @@ class DofIdentifier:
             if r is not None and controller_frf is not None:
                 est = "indirect"
             else:
-                est = "periodic" if periodic else ("two-stage" if r is not None else "lpm")
+                est = "periodic" if periodic else "lpm"
         self.estimator_ = est
+        # closed-loop data identified through the excitation r (no direct subspace check, grid pass on)
+        self._closed = est in ("two-stage", "indirect") or (est == "lpm" and r is not None)
         if est == "periodic":
             if not periodic:
-                raise SysidError("estimator 'periodic' needs an excitation description with 'period_samples' "
-                                 "(from sysid.multisine/prbs); found none. Use estimator='H1' or pass excitation=")
+                src = "the excitation channel r" if r is not None else "the input u"
+                raise SysidError(f"estimator 'periodic' needs a periodic excitation: no description was given and "
+                                 f"{src} is not periodic (no lag with autocorrelation > {PERIODIC_RHO}). Give the number "
+                                 "of periods the record holds (n_periods=N), or use estimator='lpm' (local "
+                                 "polynomial method) for non-periodic excitation")
             N = int(desc["period_samples"])
             if self.resolution_hz is not None and fs_hz / N > self.resolution_hz * (1 + 1e-9):
                 raise SysidError(f"the excitation period gives {fs_hz / N:.4g} Hz line spacing; "
@@ -210,7 +247,7 @@ class DofIdentifier:
         sl = slice(s0, n_fit)
         if est == "lpm":
             lo, hi = map(float, self.band_hz)
-            return frf_lpm(u[sl], y[sl], fs_hz, band_hz=(lo, hi))
+            return frf_lpm(u[sl], y[sl], fs_hz, r=None if r is None else r[sl], band_hz=(lo, hi))
         if est in ("H1", "H2", "Hv"):
             return frf_welch(u[sl], y[sl], fs_hz, nperseg=nperseg, estimator=est)
         if r is None:
@@ -277,7 +314,7 @@ class DofIdentifier:
     def _cross_check(self, u: np.ndarray, y: np.ndarray, fs_hz: float) -> None:
         self.subspace_: SubspaceResult | None = None
         self.subspace_diff_: dict[str, float] = {}
-        closed = self.estimator_ in ("two-stage", "indirect")
+        closed = self._closed
         if not self.subspace_check or closed:
             return
         m = self.model_
@@ -342,8 +379,19 @@ class DofIdentifier:
             raise SysidError(f"settle_s must be a time >= 0 [s] or 'auto'; found {self.settle_s!r}")
         if not (0 <= self.holdout_fraction < 0.9):
             raise SysidError(f"holdout_fraction must be in [0, 0.9); found {self.holdout_fraction}")
+        u = check_series("u", u, what="the input")
+        y = check_series("y", y, what="the output")
+        check_not_clipped("u", u, what="the input")
+        check_not_clipped("y", y, what="the output")
+        try:
+            lo, hi = map(float, self.band_hz)
+        except (TypeError, ValueError):
+            lo = hi = math.nan
+        if not (0 < lo < hi):
+            raise SysidError(f"band_hz must be (low, high) with 0 < low < high [Hz]; found {self.band_hz!r}")
+        check_band_excited(u, float(fs_hz), (lo, hi))
         n = u.size
-        desc = dict(excitation or {})
+        desc = self._excitation(excitation, u, r, float(fs_hz))
         if desc.get("periodic") and "period_samples" in desc:
             N = int(desc["period_samples"])
             n_hold = int(round(self.holdout_fraction * (n // N))) * N
@@ -355,6 +403,8 @@ class DofIdentifier:
         self.n_fit_ = int(n_fit)
         frf_all = self._frf(u, y, float(fs_hz), desc, r, controller_frf, n_fit)
         frf = self._check_band(frf_all)
+        start = frf.smooth if frf.smooth is not None else frf  # start values from smooth lines (lpm: local g_0)
+        check_not_swapped(start.f_hz, start.H)
         self.frf_all_ = frf_all
         self.frf_ = frf
         # indirect: the ML fit runs in the closed-loop domain T = P / (1 - P K) with T's own variance
@@ -371,18 +421,18 @@ class DofIdentifier:
 
         fits: dict[int, MlFit] = {}
         notes: list[str] = []
-        closed_loop = self.estimator_ in ("two-stage", "indirect")
+        closed_loop = self._closed
         candidates = [self.n_pairs] if self.n_pairs is not None else list(range(0, self.max_pairs + 1))
         for k in candidates:
-            init, why = _init_from_sk(frf, k)
+            init, why = _init_from_sk(start, k)
             if init is None:
                 notes.append(f"{k} pair(s): SK start rejected ({why})")
                 if k != 0:
                     continue
-                init = _init_peak(frf)
+                init = _init_peak(start)
             fits[k] = fit_ml(init)
         if self.n_pairs is not None and self.n_pairs not in fits:
-            base = fit_ml(_init_peak(frf))
+            base = fit_ml(_init_peak(start))
             for _ in range(self.n_pairs):
                 grown = [fit_ml(i) for i in _grown(base.model, frf)]
                 base = min(grown, key=lambda g: g.chi2)
@@ -437,7 +487,7 @@ class DofIdentifier:
                              ". Check the band, the excitation level and the coherence.")
         self.fits_ = fits
         nd = fits[min(fits)].model.delay_s * fs_hz
-        self.stabilization_ = stabilization_diagram(frf, delay_samples=nd)
+        self.stabilization_ = stabilization_diagram(start, delay_samples=nd)
         stable_f = self.stabilization_.stable_frequencies()
         bic = {k: f.bic(frf.f_hz.size) for k, f in fits.items()}
 

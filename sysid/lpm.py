@@ -72,6 +72,7 @@ def frf_lpm(
     y: np.ndarray,
     fs_hz: float,
     *,
+    r: np.ndarray | None = None,
     band_hz: tuple[float, float] | None = None,
     order: int = LPM_ORDER,
     half_width: int | None = None,
@@ -84,9 +85,14 @@ def frf_lpm(
         Measured input and output (e.g. ``u_tau`` [N], ``tau`` [m]), same sample times.
     fs_hz : float
         Sample rate [Hz].
+    r : ndarray, shape (n,), optional
+        The injected excitation in closed loop. Then both ``U`` and ``Y`` are regressed on ``R``
+        (each with its own transient) and the line is the ratio of the transient-corrected
+        spectra, ``H = (Y - t_y0) / (U - t_u0)`` (``T_yr / T_ur``: no bias from the noise fed back
+        through the controller), with the errors-in-variables variance
+        ``c_k (s2_Y + |H|^2 s2_U - 2 Re(conj(H) s2_YU)) / |U - t_u0|^2`` from the local residuals.
     band_hz : (float, float), optional
-        Only the bins in this band [Hz] are returned (and solved); default all bins but DC and
-        the last ``half_width``.
+        Only the bins in this band [Hz] are returned (and solved); default all bins but DC.
     order : int
         Degree ``R`` of the local polynomials (0..4).
     half_width : int, optional
@@ -97,12 +103,17 @@ def frf_lpm(
     -------
     Frf
         ``method="lpm"``, line spacing ``fs_hz / n``, ``var_dof = 2 q``, ``n_avg = 1``;
-        ``u_power = |U(k)|^2``; ``coherence`` the SNR equivalent
-        ``|g_0|^2 <|U|^2> / (|g_0|^2 <|U|^2> + s2_V)`` (``<>``: mean over the window).
+        ``u_power = |X(k)|^2`` of the regressor ``X`` (``U``, or ``R`` in closed loop);
+        ``coherence`` the SNR equivalent ``|g_0|^2 <|X|^2> / (|g_0|^2 <|X|^2> + s2_Y)``
+        (``<>``: mean over the window).
     """
     u, y = _series("u", u), _series("y", y)
     if u.size != y.size:
         raise SysidError(f"u and y must have the same length; found {u.size} and {y.size}")
+    if r is not None:
+        r = _series("r", r)
+        if r.size != u.size:
+            raise SysidError(f"r must have the length of u ({u.size}); found {r.size}")
     R = int(order)
     if not 0 <= R <= 4:
         raise SysidError(f"the local polynomial order must be 0..4; found {order!r}")
@@ -117,12 +128,15 @@ def frf_lpm(
     if n_bins - 1 < W:
         raise SysidError(f"the record of {N} samples has {n_bins - 1} frequency bins; the local polynomial "
                          f"method needs at least {W}. Record longer.")
-    su, sy = float(np.std(u)), float(np.std(y))
-    if not (su > 0 and sy > 0):
-        raise SysidError(f"{'u' if not su > 0 else 'y'} is constant over the record: expected a varying "
-                         "signal. Check the channel (wrong column, sensor off, excitation not applied)")
-    U = np.fft.rfft(u / su) / math.sqrt(N)
-    Y = np.fft.rfft(y / sy) / math.sqrt(N)
+    scales = {}
+    for name, x in (("u", u), ("y", y)) + ((("r", r),) if r is not None else ()):
+        scales[name] = float(np.std(x))
+        if not scales[name] > 0:
+            raise SysidError(f"{name} is constant over the record: expected a varying signal. Check the channel "
+                             "(wrong column, sensor off, excitation not applied)")
+    U = np.fft.rfft(u / scales["u"]) / math.sqrt(N)
+    Y = np.fft.rfft(y / scales["y"]) / math.sqrt(N)
+    X = U if r is None else np.fft.rfft(r / scales["r"]) / math.sqrt(N)
     k_all = np.arange(1, n_bins)
     if band_hz is not None:
         lo, hi = map(float, band_hz)
@@ -130,49 +144,74 @@ def frf_lpm(
         k_all = k_all[(f_all >= lo) & (f_all <= hi)]
     if k_all.size == 0:
         raise SysidError(f"no frequency line of the record ({fs_hz / N:.3g} Hz spacing) lies in band_hz {band_hz}")
-    H = np.empty(k_all.size, complex)
-    var = np.empty(k_all.size)
-    coh = np.empty(k_all.size)
+    out = np.empty((5, k_all.size), complex)  # H, var, coherence, g_0, var(g_0)
     for c0 in range(0, k_all.size, _CHUNK):
         k = k_all[c0 : c0 + _CHUNK]
-        H[c0 : c0 + k.size], var[c0 : c0 + k.size], coh[c0 : c0 + k.size] = _solve(U, Y, k, n, R, q, n_bins)
-    scale = sy / su
-    return Frf(f_hz=k_all * fs_hz / N, H=H * scale, var=np.maximum(var, np.finfo(float).tiny) * scale**2,
-               coherence=coh, n_avg=1, method="lpm", fs_hz=float(fs_hz), u_power=np.abs(U[k_all]) ** 2 * su**2,
-               var_dof=float(2 * q))
+        out[:, c0 : c0 + k.size] = _solve(X, Y, None if r is None else U, k, n, R, q, n_bins)
+    H, var, coh, g0, var0 = out[0], out[1].real, out[2].real, out[3], out[4].real
+    scale = scales["y"] / scales["u"]
+    tiny = np.finfo(float).tiny
+    u_power = np.abs(X[k_all]) ** 2 * scales["r" if r is not None else "u"] ** 2
+    f_hz = k_all * fs_hz / N
+    d = slice(n, None, W)  # disjoint windows: independent g_0
+    smooth = Frf(f_hz=f_hz[d], H=g0[d] * scale, var=np.maximum(var0[d], tiny) * scale**2, coherence=coh[d], n_avg=1,
+                 method="lpm-local", fs_hz=float(fs_hz), u_power=u_power[d], var_dof=float(2 * q))
+    return Frf(f_hz=f_hz, H=H * scale, var=np.maximum(var, tiny) * scale**2, coherence=coh, n_avg=1, method="lpm",
+               fs_hz=float(fs_hz), u_power=u_power, var_dof=float(2 * q), smooth=smooth)
 
 
-def _solve(U: np.ndarray, Y: np.ndarray, k: np.ndarray, n: int, R: int, q: int, n_bins: int):
-    """Local least squares at bins ``k``: transient-corrected ``H``, its variance, coherence equivalent."""
+def _solve(X: np.ndarray, Y: np.ndarray, U: np.ndarray | None, k: np.ndarray, n: int, R: int, q: int, n_bins: int):
+    """Local least squares at bins ``k`` on the regressor ``X``: ``H``, its variance, coherence equivalent.
+
+    ``U=None``: open loop, ``X`` is the input and ``H = (Y - t_y0) / X``; else ``X`` is the
+    excitation and ``H = (Y - t_y0) / (U - t_u0)``.
+    """
     W = 2 * n + 1
     start = np.clip(k - n, 1, n_bins - W)  # windows shifted inside 1..n_bins-1 at the ends
     idx = start[:, None] + np.arange(W)[None, :]  # (m, W)
-    r = (idx - k[:, None]) / n  # bin offset of each window bin from k, scaled
-    pw = r[:, None, :] ** np.arange(R + 1)[None, :, None]  # (m, R+1, W)
-    Uw, Yw = U[idx], Y[idx]
-    K = np.concatenate([Uw[:, None, :] * pw, pw.astype(complex)], axis=1)  # (m, 2(R+1), W)
+    rr = (idx - k[:, None]) / n  # bin offset of each window bin from k, scaled
+    pw = rr[:, None, :] ** np.arange(R + 1)[None, :, None]  # (m, R+1, W)
+    Xw = X[idx]
+    K = np.concatenate([Xw[:, None, :] * pw, pw.astype(complex)], axis=1)  # (m, 2(R+1), W)
     KKh = K @ np.conj(np.swapaxes(K, 1, 2))
     try:
         M = np.linalg.inv(KKh)  # (K K^H)^-1, Hermitian
     except np.linalg.LinAlgError as exc:
         raise SysidError("the input has no power around some lines (local least squares singular): expected "
                          "an excitation with power across the band. Narrow the band to the excited part") from exc
-    # theta = Y K^H M;   weights of theta_p on Y(k + r): w_p(r) = (K^H M)[r, p]
+    # theta = Z K^H M;   weights of theta_p on Z(k + r): w_p(r) = (K^H M)[r, p]
     KhM = np.conj(np.swapaxes(K, 1, 2)) @ M  # (m, W, 2(R+1))
-    theta = np.einsum("mr,mrp->mp", Yw, KhM)
-    E = Yw - np.einsum("mp,mpr->mr", theta, K)
-    s2 = np.sum(np.abs(E) ** 2, axis=1) / q
     j0 = k - start  # position of bin k in its window
     rows = np.arange(k.size)
     wT = KhM[:, :, R + 1]  # weights of t_0
     w0 = wT[rows, j0]
     c = np.abs(1.0 - w0) ** 2 + np.sum(np.abs(wT) ** 2, axis=1) - np.abs(w0) ** 2
-    Uk = U[k]
+
+    def local(Z: np.ndarray):
+        Zw = Z[idx]
+        theta = np.einsum("mr,mrp->mp", Zw, KhM)
+        E = Zw - np.einsum("mp,mpr->mr", theta, K)
+        return Z[k] - theta[:, R + 1], E, theta[:, 0]
+
+    Yc, Ey, gy = local(Y)
+    s2y = np.sum(np.abs(Ey) ** 2, axis=1) / q
+    if U is None:
+        Uc, gu, s2u, s2yu = X[k], 1.0, 0.0, 0.0
+    else:
+        Uc, Eu, gu = local(U)
+        s2u = np.sum(np.abs(Eu) ** 2, axis=1) / q
+        s2yu = np.sum(Ey * np.conj(Eu), axis=1) / q
+    m00 = M[:, 0, 0].real  # variance factor of the local g_0 coefficients
     with np.errstate(divide="ignore", invalid="ignore"):
-        H = (Y[k] - theta[:, R + 1]) / Uk
-        var = c * s2 / np.abs(Uk) ** 2
-    var = np.where(np.isfinite(var), var, np.inf)
+        H = Yc / Uc
+        # H = Yc/Uc: dH = (dYc - H dUc)/Uc
+        var = c * (s2y + np.abs(H) ** 2 * s2u - 2.0 * np.real(np.conj(H) * s2yu)) / np.abs(Uc) ** 2
+        g0 = gy / gu  # the local polynomial FRF (closed loop: T_yr / T_ur of the local coefficients)
+        var0 = m00 * (s2y + np.abs(g0) ** 2 * s2u - 2.0 * np.real(np.conj(g0) * s2yu)) / np.abs(gu) ** 2
+    var = np.where(np.isfinite(var) & (var > 0), var, np.inf)
+    var0 = np.where(np.isfinite(var0) & (var0 > 0), var0, np.inf)
     H = np.where(np.isfinite(H), H, 0.0)
-    sig = np.abs(theta[:, 0]) ** 2 * np.mean(np.abs(Uw) ** 2, axis=1)
-    coh = sig / (sig + s2)
-    return H, var, coh
+    g0 = np.where(np.isfinite(g0), g0, 0.0)
+    sig = np.abs(gy) ** 2 * np.mean(np.abs(Xw) ** 2, axis=1)
+    coh = sig / (sig + s2y)
+    return H, var, coh, g0, var0

@@ -21,7 +21,7 @@ from sysid.errors import SysidError, SysidWarning
 from sysid.identify import DofIdentifier
 from sysid.model import PlantModel, PlatformMode, Provenance
 
-__all__ = ["PlantIdentifier", "coupling_warning", "dof_signals", "excitation_for", "ident_rows", "identify_log",
+__all__ = ["PlantIdentifier", "coupling_warning", "dof_signals", "excitation_for", "ident_rows", "identify_log", "dof_summary",
            "summary", "DOFS", "COUPLING_HALF_WIDTHS"]
 
 #: the other DOF's mode closer than this many half-power half-widths (zeta f) biases the platform estimate
@@ -235,36 +235,40 @@ def identify_log(log, *, name: str | None = None, **params: Any) -> PlantIdentif
 
 def summary(pid: PlantIdentifier) -> dict[str, Any]:
     """The ``esu identify --json`` view: per DOF platform, robot pairs (with std), order, validation, warnings."""
-    out: dict[str, Any] = {}
-    for dof in DOFS:
-        idf = pid.dof_[dof]
-        m = idf.model_
-        v = idf.validation_
-        out[dof] = {
-            "platform": {"f_hz": m.platform.f_hz, "zeta": m.platform.zeta, "f_hz_std": m.platform.f_hz_std,
-                         "zeta_std": m.platform.zeta_std, "gain": m.platform.gain, "gain_std": m.platform.gain_std},
-            "robot_pairs": [
-                {"pole_f_hz": r.pole_f_hz, "pole_zeta": r.pole_zeta, "zero_f_hz": r.zero_f_hz,
-                 "zero_zeta": r.zero_zeta, "pole_f_hz_std": r.pole_f_hz_std, "zero_f_hz_std": r.zero_f_hz_std,
-                 "pole_zeta_std": r.pole_zeta_std, "zero_zeta_std": r.zero_zeta_std}
-                for r in m.robot_pairs
-            ],
-            "delay_s": m.delay_s,
-            "delay_s_std": m.delay_s_std,
-            "order": idf.order_,
-            "order_reason": idf.order_reason_,
-            "estimator": idf.estimator_,
-            "band_hz": list(idf.band_hz_),
-            "n_lines": int(idf.frf_.f_hz.size),
-            "n_averages": int(idf.frf_.n_avg),
-            "reduced_chi2": idf.fits_[idf.order_].reduced_chi2,
-            "validation": None if v is None else {
-                "nrmse_percent": v.nrmse_percent, "fit_percent": v.fit_percent, "n_samples": v.n_samples,
-                "residual_autocorr_outside_99": v.frac_auto_outside,
-                "input_crosscorr_outside_99": v.frac_cross_outside,
-            },
-            "subspace_check": idf.subspace_diff_ or None,
-            "warnings": list(idf.warnings_),
-        }
+    out: dict[str, Any] = {dof: dof_summary(pid.dof_[dof]) for dof in DOFS}
     out["closed_loop"] = pid.closed_loop_
     return out
+
+
+def dof_summary(idf: DofIdentifier) -> dict[str, Any]:
+    """One DOF's part of :func:`summary` (also ``esu identify --input ... --output-channel ...``)."""
+    m = idf.model_
+    v = idf.validation_
+    return {
+        "platform": {"f_hz": m.platform.f_hz, "zeta": m.platform.zeta, "f_hz_std": m.platform.f_hz_std,
+                     "zeta_std": m.platform.zeta_std, "gain": m.platform.gain, "gain_std": m.platform.gain_std},
+        "robot_pairs": [
+            {"pole_f_hz": r.pole_f_hz, "pole_zeta": r.pole_zeta, "zero_f_hz": r.zero_f_hz,
+             "zero_zeta": r.zero_zeta, "pole_f_hz_std": r.pole_f_hz_std, "zero_f_hz_std": r.zero_f_hz_std,
+             "pole_zeta_std": r.pole_zeta_std, "zero_zeta_std": r.zero_zeta_std}
+            for r in m.robot_pairs
+        ],
+        "delay_s": m.delay_s,
+        "delay_s_std": m.delay_s_std,
+        "order": idf.order_,
+        "order_reason": idf.order_reason_,
+        "estimator": idf.estimator_,
+        "excitation": {k: idf.excitation_.get(k) for k in ("kind", "period_samples", "n_periods", "source")
+                       if k in idf.excitation_} or None,
+        "band_hz": list(idf.band_hz_),
+        "n_lines": int(idf.frf_.f_hz.size),
+        "n_averages": int(idf.frf_.n_avg),
+        "reduced_chi2": idf.fits_[idf.order_].reduced_chi2,
+        "validation": None if v is None else {
+            "nrmse_percent": v.nrmse_percent, "fit_percent": v.fit_percent, "n_samples": v.n_samples,
+            "residual_autocorr_outside_99": v.frac_auto_outside,
+            "input_crosscorr_outside_99": v.frac_cross_outside,
+        },
+        "subspace_check": idf.subspace_diff_ or None,
+        "warnings": list(idf.warnings_),
+    }

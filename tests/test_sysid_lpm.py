@@ -94,3 +94,34 @@ def test_lpm_refuses_what_it_cannot_estimate():
         frf_lpm(u[:20], u[:20], FS)
     with pytest.raises(SysidError, match="degrees of freedom"):
         frf_lpm(u, u, FS, half_width=2)
+
+
+def test_closed_loop_lpm_through_the_excitation_is_honest_and_identifies_the_plant():
+    """The paper's PI + PPF loop around the nominal tau (the fixed tuning of tests/test_sysid_closed_loop.py),
+    10 um sensor noise fed back, a low-passed random excitation r: H = (Y - t_y) / (U - t_u) against the plant."""
+    import warnings
+
+    import controller
+    from sysid import DofIdentifier
+    from sysid.controller_frf import controller_feedback
+    from sysid.synthetic import simulate_closed_loop
+
+    P = controller.DofControllerParams
+    tau = P(kp=112703.79657409088, ki=885173.548372106, g=42825766882.8328, omega_c=753.9822369458446, zeta_c=0.5)
+    cfg = controller.ControllerConfig(tau=tau, phi=tau, fs_hz=FS)
+    rng = np.random.default_rng(3)
+    b, a = scipy.signal.butter(4, 100 / (FS / 2))
+    r = 8.0 * scipy.signal.lfilter(b, a, rng.standard_normal(int(40 * FS)))
+    u, y = simulate_closed_loop(POLE_ZERO, controller_feedback(cfg, "tau"), r, FS, rng, white_std=10e-6)
+    frf = frf_lpm(u, y, FS, r=r, band_hz=(4.0, 60.0))
+    z2 = np.abs(frf.H - exact_response(POLE_ZERO, frf.f_hz)) ** 2 / frf.var
+    assert 0.9 < math.sqrt(np.mean(z2)) < 1.1 and np.mean(z2 > 9.0) < 5e-3  # measured (60 s): 1.03, 0.03 %
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        idf = DofIdentifier(n_pairs=1, min_coherence=0.0).fit(u, y, FS, r=r)
+    assert idf.estimator_ == "lpm"
+    m, t = idf.model_, POLE_ZERO
+    for est, std, true in ((m.platform.f_hz, m.platform.f_hz_std, t.platform.f_hz),
+                           (m.robot_pairs[0].pole_f_hz, m.robot_pairs[0].pole_f_hz_std, t.robot_pairs[0].pole_f_hz),
+                           (m.robot_pairs[0].zero_f_hz, m.robot_pairs[0].zero_f_hz_std, t.robot_pairs[0].zero_f_hz)):
+        assert abs(est - true) < 3.5 * std and abs(est / true - 1) < 2e-3

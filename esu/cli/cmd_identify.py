@@ -7,7 +7,7 @@ from pathlib import Path
 
 from esu.core.dofs import DOFS
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "cli_wording", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,8 +22,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-pairs", type=int, default=2, help="largest number of robot pole-zero pairs tried")
     parser.add_argument("--pairs", type=int, default=None, help="fix the number of robot pole-zero pairs")
     parser.add_argument("--estimator", default="auto",
-                        choices=["auto", "periodic", "H1", "H2", "Hv", "two-stage", "indirect"],
-                        help="FRF estimator (auto: periodic for multisine/PRBS, two-stage in closed loop, else H1)")
+                        choices=["auto", "periodic", "lpm", "H1", "H2", "Hv", "two-stage", "indirect"],
+                        help="FRF estimator (auto: periodic when the excitation is periodic, described or detected "
+                        "on the measured excitation; indirect/two-stage in closed loop; else lpm, the local "
+                        "polynomial method for any excitation; H1/H2/Hv: Welch, for comparison)")
+    parser.add_argument("--periods", type=int, default=None, metavar="N",
+                        help="the identification run holds N whole excitation periods (for a log without an "
+                        "excitation description whose period is not detected)")
+    parser.add_argument("--input", "--input-channel", dest="input_channel", metavar="COLUMN",
+                        help="identify one input -> one output instead of both DOF: the input column of the "
+                        "stabilizer channel (e.g. i_des_l); needs --output-channel")
+    parser.add_argument("--output-channel", metavar="COLUMN",
+                        help="the output column for --input (e.g. x_l); -o/--output stays the model file")
+    parser.add_argument("--excitation-channel", metavar="COLUMN",
+                        help="with --input: the column holding the injected excitation, on which the period is "
+                        "detected (default: the input column)")
     parser.add_argument("--current", default="i_des", choices=["i_des", "i_meas"], help="current used as input")
     parser.add_argument("--settle", type=_settle, default=5.0, metavar="S|auto",
                         help="seconds of leading data dropped as transient (default 5); 'auto' drops only the "
@@ -46,6 +59,124 @@ def _settle(text: str) -> float | str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from sysid.errors import SysidError
+
+    try:
+        if args.input_channel or args.output_channel:
+            return _run_siso(args)
+        if args.excitation_channel:
+            raise SysidError("--excitation-channel applies with --input/--output-channel; the two-DOF identification "
+                             "reads the excitation from exc_l/exc_r (map a source column there: esu convert --map "
+                             "exc_l=COLUMN)")
+        return _run_plant(args)
+    except SysidError as exc:
+        raise type(exc)(cli_wording(str(exc))) from exc
+
+
+#: library parameter names in error messages -> the options of esu identify
+_CLI_WORDS = (
+    (r"\bn_periods=N\b", "--periods N"),
+    (r"\bestimator='([\w-]+)'", r"--estimator \1"),
+    (r"\bestimator=", "--estimator "),
+    (r"\bband_hz\b", "--band"),
+    (r"\(n_pairs=\)", "(--pairs N)"),
+    (r"\bn_pairs=", "--pairs "),
+    (r"\bsettle_s\b", "--settle"),
+    (r"\bmax_pairs\b", "--max-pairs"),
+    (r"\bresolution_hz\b", "the resolution"),
+    (r"\binput=\.\.\.", "--input COLUMN"),
+    (r"\boutput=\.\.\.", "--output-channel COLUMN"),
+)
+
+
+def cli_wording(message: str) -> str:
+    """A library error message in the words of ``esu identify`` (its options instead of parameter names)."""
+    import re
+
+    for pattern, repl in _CLI_WORDS:
+        message = re.sub(pattern, repl, message)
+    return message
+
+
+def _run_siso(args: argparse.Namespace) -> int:
+    """``--input COL --output-channel COL``: one input -> one output per log."""
+    import warnings
+
+    from esu.cli._common import print_json, progress
+    from esu.core.rigconfig import rig_config
+    from logging_io import read_log
+    from sysid.api import identify
+    from sysid.errors import SysidError, SysidWarning
+    from sysid.plant_id import dof_summary, ident_rows
+
+    if not (args.input_channel and args.output_channel):
+        raise SysidError(f"one input -> one output needs both --input and --output-channel; found "
+                         f"--input {args.input_channel!r}, --output-channel {args.output_channel!r}")
+    out_logs = []
+    for k, path in enumerate(args.logs):
+        progress(f"identify: reading {path}")
+        log = read_log(path)
+        frame = log.stabilizer
+        fs = rig_config(log, error=SysidError).fs_hz
+        try:
+            rows = ident_rows(frame)
+        except SysidError:
+            rows = slice(0, len(frame))  # a foreign log converted without a mode: all of it
+        part = frame.iloc[rows]
+        cols = [c for c in (args.input_channel, args.output_channel, args.excitation_channel) if c]
+        missing = [c for c in cols if c not in part.columns]
+        if missing:
+            raise SysidError(f"{path}: no column {', '.join(missing)} in the stabilizer channel; found "
+                             f"{', '.join(map(str, part.columns))}")
+        progress(f"identify: fitting {Path(path).name} ({args.input_channel} -> {args.output_channel})")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SysidWarning)
+            idf = identify(part[args.input_channel].to_numpy(float), part[args.output_channel].to_numpy(float), fs,
+                           excitation=None if not args.excitation_channel else
+                           part[args.excitation_channel].to_numpy(float),
+                           band_hz=tuple(args.band), n_pairs=args.pairs, max_pairs=args.max_pairs,
+                           estimator=args.estimator, n_periods=args.periods, settle_s=args.settle,
+                           return_identifier=True)
+        for w in idf.warnings_:
+            progress(f"identify: warning: {Path(path).name}: {w}")
+        res = {"source": str(path), "input": args.input_channel, "output": args.output_channel, **dof_summary(idf)}
+        out_logs.append(res)
+        if k == 0 and args.output:
+            Path(args.output).write_text(_dof_model_json(idf.model_, args.input_channel, args.output_channel))
+            progress(f"identify: model written to {args.output}")
+    out = dict(out_logs[0])
+    if len(out_logs) > 1:
+        out["logs"] = out_logs
+    if args.json:
+        print_json(out)
+        return 0
+    for r in out_logs:
+        p = r["platform"]
+        v = r["validation"]
+        print(f"{r['source']}: {r['input']} -> {r['output']}, {r['estimator']} FRF {r['band_hz'][0]:.3g}-"
+              f"{r['band_hz'][1]:.3g} Hz, {r['order']} pair(s), chi2/dof {r['reduced_chi2']:.2f}")
+        print(f"  mode f {p['f_hz']:.4f} +- {p['f_hz_std']:.2g} Hz, zeta {p['zeta']:.5f} +- {p['zeta_std']:.2g}, "
+              f"gain {p['gain']:.4g} +- {p['gain_std']:.2g}")
+        for i, q in enumerate(r["robot_pairs"]):
+            print(f"  pair {i}: pole {q['pole_f_hz']:.4f} +- {q['pole_f_hz_std']:.2g} Hz, zero {q['zero_f_hz']:.4f} "
+                  f"+- {q['zero_f_hz_std']:.2g} Hz")
+        print("  " + (f"NRMSE {v['nrmse_percent']:.2f} % on held-out data" if v else "no held-out validation"))
+    return 0
+
+
+def _dof_model_json(model, input_channel: str, output_channel: str) -> str:
+    """JSON of a one-input one-output model (the per-DOF part of a PlantModel's JSON, with its channels)."""
+    import json
+
+    from sysid.model import SCHEMA_VERSION, PlantModel
+
+    d = PlantModel(model, model).to_dict()["tau"]
+    return json.dumps({"schema": "esu.DofModel", "schema_version": SCHEMA_VERSION, "input": input_channel,
+                       "output": output_channel, **d}, indent=2)
+
+
+def _run_plant(args: argparse.Namespace) -> int:
+    """Both DOF per log (the ESU's own channels)."""
     import warnings
 
     from esu.cli._common import print_json, progress
@@ -54,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     from sysid.plant_id import identify_log, summary
 
     params = dict(band_hz=tuple(args.band), max_pairs=args.max_pairs, n_pairs=args.pairs, estimator=args.estimator,
-                  current=args.current, settle_s=args.settle)
+                  current=args.current, settle_s=args.settle, n_periods=args.periods)
     results = []
     for path in args.logs:
         progress(f"identify: reading {path}")

@@ -204,6 +204,12 @@ def assemble(table: SourceTable, mapping: ColumnMapping | None = None, options: 
         "start_time_ns": int(start_ns),
         "import": record.to_dict(),
     }
+    if STABILIZER in frames:
+        # which excitation fields came from the source and carry a signal (identification finds the
+        # period on them; without them it uses the input currents)
+        mapped = {c.field for c in conversions if c.channel == STABILIZER}
+        config["excitation_channels"] = [f for f in ("exc_l", "exc_r") if f in mapped
+                                         and bool(np.any(frames[STABILIZER][f].to_numpy() != 0))]
     if ROBOT in frames:
         config["robot_rate_hz"] = measured_rate_hz(times[ROBOT])
     return ImportedLog(frames.get(STABILIZER), frames.get(ROBOT), config, record)
