@@ -39,6 +39,7 @@ def identify(
     input: str | None = None,  # noqa: A002 - the name users look for
     output: str | None = None,
     excitation: Mapping[str, Any] | np.ndarray | None = None,
+    r=None,
     band_hz: tuple[float, float] = (4.0, 60.0),
     n_pairs: int | None = None,
     max_pairs: int = 2,
@@ -65,6 +66,10 @@ def identify(
         A description (:attr:`sysid.Excitation.description`) or the measured excitation signal,
         shape (n,), on which the period is detected. Default: detected on ``u``; periodic data go
         to period averaging, anything else to the local polynomial method (:func:`sysid.frf_lpm`).
+    r : array-like, shape (n,), optional
+        Closed loop: the injected excitation (``u`` then is the total actuator signal, controller
+        included). The FRF is taken through it (``T_yr / T_ur``; period averaging when periodic),
+        free of the bias that noise fed back through the controller gives a direct estimate.
     band_hz : (float, float)
         Fit band [Hz].
     n_pairs, max_pairs : int
@@ -122,5 +127,10 @@ def identify(
                              "use estimator='lpm'")
     idf = DofIdentifier(band_hz=band_hz, n_pairs=n_pairs, max_pairs=max_pairs, estimator=estimator,
                         n_periods=n_periods, settle_s=settle_s, **params)
-    idf.fit(u_arr, y_arr, float(fs_hz), excitation=desc)
+    r_arr = None
+    if r is not None:
+        r_arr = _column(r, "r", None, "the excitation")
+        if r_arr.size != u_arr.size:
+            raise SysidError(f"r must have the samples of u ({u_arr.size}); found {r_arr.size}")
+    idf.fit(u_arr, y_arr, float(fs_hz), excitation=desc, r=r_arr)
     return idf if return_identifier else idf.model_

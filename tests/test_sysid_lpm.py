@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
+import sysid
 from sysid import DofModel, PlantModel, PlatformMode, SysidError, frf_lpm, frf_welch
 from sysid.ml import ml_fit
 from sysid.synthetic import simulate_open_loop
@@ -118,8 +119,8 @@ def test_closed_loop_lpm_through_the_excitation_is_honest_and_identifies_the_pla
     assert 0.9 < math.sqrt(np.mean(z2)) < 1.1 and np.mean(z2 > 9.0) < 5e-3  # measured (60 s): 1.03, 0.03 %
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        idf = DofIdentifier(n_pairs=1, min_coherence=0.0).fit(u, y, FS, r=r)
-    assert idf.estimator_ == "lpm"
+        idf = sysid.identify(u, y, FS, r=r, n_pairs=1, min_coherence=0.0, settle_s=5.0, return_identifier=True)
+    assert isinstance(idf, DofIdentifier) and idf.estimator_ == "lpm"
     m, t = idf.model_, POLE_ZERO
     for est, std, true in ((m.platform.f_hz, m.platform.f_hz_std, t.platform.f_hz),
                            (m.robot_pairs[0].pole_f_hz, m.robot_pairs[0].pole_f_hz_std, t.robot_pairs[0].pole_f_hz),
