@@ -109,3 +109,31 @@ def test_periodic_refusal_speaks_the_cli_options(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--periods N" in err and "--estimator lpm" in err
     assert "excitation=" not in err and "n_periods" not in err and "estimator='" not in err
+
+
+def test_periods_option_when_the_period_cannot_be_detected(tmp_path, capsys):
+    """A multisine measured with 80 % current noise: no detectable period (rho < 0.95); --periods 10 says it."""
+    import pandas as pd
+
+    from esu.cli.main import main
+    from sysid import PlantModel
+    from sysid.synthetic import simulate_open_loop
+
+    rng = np.random.default_rng(12)
+    plant = PlantModel.nominal().tau
+    e = multisine(FS, 2.0, 10, 3.0, 80.0, rng=rng, phase="random", amplitude=1.0)
+    y = simulate_open_loop(plant, e.signal, FS, rng, white_std=1e-7)
+    i_meas = e.signal / 20.0 + 0.8 * np.std(e.signal / 20.0) * rng.standard_normal(e.signal.size)
+    assert detect_period(i_meas) is None
+    frame = pd.DataFrame({"t [s]": np.arange(y.size) / FS, "x_l [m]": y, "x_r [m]": y, "i_meas_l [A]": i_meas,
+                          "i_meas_r [A]": i_meas})
+    frame.to_csv(tmp_path / "noisy.csv", index=False)
+    assert main(["convert", str(tmp_path / "noisy.csv"), str(tmp_path / "noisy.mcap"), "--mode", "ident_open"]) == 0
+    capsys.readouterr()
+    args = ["identify", str(tmp_path / "noisy.mcap"), "--input", "i_meas_l", "--output-channel", "x_l",
+            "--band", "5", "60", "--settle", "0", "--json"]
+    assert main(args + ["--periods", "10"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["estimator"] == "periodic" and res["excitation"]["period_samples"] == 10_000
+    p = res["platform"]
+    assert abs(p["f_hz"] - plant.platform.f_hz) < 3.5 * p["f_hz_std"]
