@@ -19,13 +19,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.signal
+import scipy.linalg
 
 from controller.config import ControllerConfig, DofControllerParams
 from controller.errors import ConfigError
 from esu.core.plant import StateSpaceArrays
 
-__all__ = ["INTEGRATOR_STATE", "ppf_state_space", "dof_controller_ss", "discretize_dof", "tustin_prewarp_dt"]
+__all__ = ["INTEGRATOR_STATE", "ppf_state_space", "dof_controller_ss", "discretize_dof", "tustin_prewarp_dt", "bilinear"]
 
 #: index of the integrator in the per-DOF controller state
 INTEGRATOR_STATE = 0
@@ -61,6 +61,23 @@ def tustin_prewarp_dt(omega: float, dt: float) -> float:
     return 2.0 * math.tan(omega * dt / 2.0) / omega
 
 
+def bilinear(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, dt: float):
+    """Bilinear (Tustin) map of a continuous state-space model with sample time ``dt``: ``(Ad, Bd, Cd, Dd)``.
+
+    The same operations as ``scipy.signal.cont2discrete(..., method="bilinear")`` (its generalized
+    bilinear transform with ``alpha = 1/2``), so the result is identical to the last bit (tested),
+    without importing ``scipy.signal`` (about 1.3 s of CPU at start-up).
+    """
+    alpha = 0.5
+    n = A.shape[0]
+    ima = np.eye(n) - alpha * dt * A
+    ad = scipy.linalg.solve(ima, np.eye(n) + (1.0 - alpha) * dt * A)
+    bd = scipy.linalg.solve(ima, dt * B)
+    cd = scipy.linalg.solve(ima.transpose(), C.transpose()).transpose()
+    dd = D + alpha * np.dot(C, bd)
+    return ad, bd, cd, dd
+
+
 def discretize_dof(p: DofControllerParams, fs_hz: float, method: str = "tustin") -> StateSpaceArrays:
     """Discrete per-DOF controller at ``fs_hz``.
 
@@ -81,8 +98,10 @@ def discretize_dof(p: DofControllerParams, fs_hz: float, method: str = "tustin")
     ppf = ppf_state_space(p)
     if method == "tustin":
         # bilinear with the prewarped sample time: H_d(z) = H(2/T_w (z-1)/(z+1)), exact at omega_c
-        Ap, Bp, Cp, Dp, _ = scipy.signal.cont2discrete(tuple(ppf), tustin_prewarp_dt(p.omega_c, dt), method="bilinear")
+        Ap, Bp, Cp, Dp = bilinear(ppf.A, ppf.B, ppf.C, ppf.D, tustin_prewarp_dt(p.omega_c, dt))
     elif method == "zoh":
+        import scipy.signal
+
         Ap, Bp, Cp, Dp, _ = scipy.signal.cont2discrete(tuple(ppf), dt, method="zoh")
     else:
         raise ConfigError(f"discretization must be 'tustin' or 'zoh'; found {method!r}")

@@ -172,3 +172,19 @@ def test_replay_kernel_is_the_definition_to_machine_precision(case):
     np.testing.assert_array_equal(got.saturated, sat_ref)
     scale = np.abs(f_ref).max(axis=0)
     assert np.max(np.abs(got.force - f_ref) / scale) < 1e-14  # measured up to 1.2e-15
+
+
+def test_bilinear_is_scipy_cont2discrete_bit_for_bit():
+    """The controller's Tustin map (no scipy.signal import at start-up) equals scipy's, element for element."""
+    import scipy.signal
+
+    from controller.discretize import bilinear, ppf_state_space
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        p = DofControllerParams(kp=rng.uniform(1e3, 1e6), ki=rng.uniform(0, 1e7), g=rng.uniform(1e6, 1e13),
+                                omega_c=rng.uniform(100.0, 3000.0), zeta_c=rng.uniform(0.05, 2.0))
+        ss, dt = ppf_state_space(p), rng.uniform(1e-5, 1e-3)
+        for ours, ref in zip(bilinear(ss.A, ss.B, ss.C, ss.D, dt),
+                             scipy.signal.cont2discrete(tuple(ss), dt, method="bilinear")[:4]):
+            np.testing.assert_array_equal(ours, ref)

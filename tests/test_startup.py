@@ -41,6 +41,14 @@ def test_esu_info_loads_no_numba_scipy_or_matplotlib():
     assert _heavy_loaded(code) == []
 
 
+def test_import_controller_loads_no_scipy_signal_sysid_or_numba():
+    code = "import controller\n"
+    assert [m for m in _heavy_loaded(code) if m not in ("scipy", "controller")] == []
+    out = subprocess.run([sys.executable, "-c", "import controller, sys; print('scipy.signal' in sys.modules)"],
+                         capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert out.stdout.strip() == "False", out.stderr
+
+
 def test_listing_locating_and_loading_datasets_does_not_start_the_simulator():
     code = ("import datasets\n"
             "names = [d.name for d in datasets.list()]\n"

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.signal
 
 from esu.core.dofs import DOFS
 from esu.core.errors import EsuDependencyError, EsuIOError, ModelError
@@ -52,6 +51,8 @@ def pade_ss(delay_s: float, order: int = PADE_ORDER) -> StateSpaceArrays:
     c = pade_coefficients(order)
     num = (c * (-1.0) ** np.arange(order + 1))[::-1]  # highest power first
     den = c[::-1]
+    import scipy.signal
+
     A, B, C, D = scipy.signal.tf2ss(num / den[0], den / den[0])
     return StateSpaceArrays(A / delay_s, B / delay_s, C, D, None)
 
@@ -125,6 +126,8 @@ def plant_ss(model: "PlantModel", fs_hz: float | None = None, *, pade_order: int
 
 def to_scipy(ss: StateSpaceArrays):
     """A :class:`scipy.signal.StateSpace` (discrete when ``ss.dt`` is set)."""
+    import scipy.signal  # on use: importing scipy.signal costs about 1.3 s of CPU
+
     if ss.dt is None:
         return scipy.signal.StateSpace(ss.A, ss.B, ss.C, ss.D)
     return scipy.signal.StateSpace(ss.A, ss.B, ss.C, ss.D, dt=ss.dt)
