@@ -1,4 +1,4 @@
-"""Sensor transform ``Phi`` (eq. 2), its inverse, and the actuator allocation.
+"""Sensor transform ``Phi`` (eq. 2), its inverse, and the actuator allocation (defined in :mod:`esu.core.geometry`).
 
 Geometry (docs/interfaces.md): sensors at ``+-d/2``, actuators at ``+-r_a`` from the platform centre.
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from controller.errors import ConfigError
+from esu.core import geometry
 
 __all__ = [
     "sensor_matrix",
@@ -26,63 +27,41 @@ __all__ = [
 ]
 
 
-def _positive(name: str, v: float) -> float:
-    if not (np.isfinite(v) and v > 0):
-        raise ConfigError(f"{name} must be a finite positive length [m]; found {v!r}")
-    return float(v)
-
-
 def sensor_matrix(d_m: float) -> np.ndarray:
     """``Phi`` of eq. 2, shape (2, 2): ``[x_l, x_r] -> [tau, phi]``."""
-    d = _positive("sensor spacing d_m", d_m)
-    return np.array([[0.5, 0.5], [1.0 / d, -1.0 / d]])
+    return geometry.sensor_matrix(d_m, ConfigError)
 
 
 def sensor_matrix_inverse(d_m: float) -> np.ndarray:
     """``Phi^-1``, shape (2, 2): ``[tau, phi] -> [x_l, x_r]`` (``x_l = tau + phi d/2``)."""
-    d = _positive("sensor spacing d_m", d_m)
-    return np.array([[1.0, d / 2.0], [1.0, -d / 2.0]])
+    return geometry.sensor_matrix_inverse(d_m, ConfigError)
 
 
 def allocation_matrix(actuator_arm_m: float) -> np.ndarray:
     """Shape (2, 2): generalized forces ``[u_tau, u_phi]`` -> actuator forces ``[F_l, F_r]``."""
-    r = _positive("actuator_arm_m", actuator_arm_m)
-    return np.array([[0.5, 0.5 / r], [0.5, -0.5 / r]])
+    return geometry.allocation_matrix(actuator_arm_m, ConfigError)
 
 
 def allocation_matrix_inverse(actuator_arm_m: float) -> np.ndarray:
     """Shape (2, 2): ``[F_l, F_r] -> [u_tau, u_phi]``."""
-    r = _positive("actuator_arm_m", actuator_arm_m)
-    return np.array([[1.0, 1.0], [r, -r]])
-
-
-def _pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if a.shape != b.shape:
-        raise ConfigError(f"both channels need the same shape; found {a.shape} and {b.shape}")
-    return np.stack([a, b], axis=-1)
+    return geometry.allocation_matrix_inverse(actuator_arm_m, ConfigError)
 
 
 def sensors_to_dof(x_l, x_r, d_m: float) -> tuple[np.ndarray, np.ndarray]:
     """``(tau [m], phi [rad])`` from the sensor readings ``x_l, x_r`` [m] (any equal shapes)."""
-    out = _pairs(x_l, x_r) @ sensor_matrix(d_m).T
-    return out[..., 0], out[..., 1]
+    return geometry.sensors_to_dof(x_l, x_r, d_m, ConfigError)
 
 
 def dof_to_sensors(tau, phi, d_m: float) -> tuple[np.ndarray, np.ndarray]:
     """``(x_l, x_r)`` [m] that a pose ``(tau [m], phi [rad])`` produces (inverse of eq. 2)."""
-    out = _pairs(tau, phi) @ sensor_matrix_inverse(d_m).T
-    return out[..., 0], out[..., 1]
+    return geometry.dof_to_sensors(tau, phi, d_m, ConfigError)
 
 
 def forces_from_dof(u_tau, u_phi, actuator_arm_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Actuator forces ``(F_l, F_r)`` [N] from ``u_tau`` [N] and ``u_phi`` [N m]."""
-    out = _pairs(u_tau, u_phi) @ allocation_matrix(actuator_arm_m).T
-    return out[..., 0], out[..., 1]
+    return geometry.forces_from_dof(u_tau, u_phi, actuator_arm_m, ConfigError)
 
 
 def dof_from_forces(f_l, f_r, actuator_arm_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Generalized forces ``(u_tau [N], u_phi [N m])`` from the actuator forces."""
-    out = _pairs(f_l, f_r) @ allocation_matrix_inverse(actuator_arm_m).T
-    return out[..., 0], out[..., 1]
+    return geometry.dof_from_forces(f_l, f_r, actuator_arm_m, ConfigError)

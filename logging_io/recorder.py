@@ -26,6 +26,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from esu.core.rigconfig import DEFAULT_FS_HZ
 from esu.errors import EsuIOError
 from logging_io.clock import fit_clock
 from logging_io.errors import LogError
@@ -132,7 +133,7 @@ class Recorder:
         host: str = "127.0.0.1",
         port: int = 50_000,
         config: Mapping[str, Any] | None = None,
-        fs_hz: float = 5000.0,
+        fs_hz: float = DEFAULT_FS_HZ,
         duration_s: float | None = None,
         idle_timeout_s: float | None = None,
         queue_size: int = 8192,

@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from esu.core.geometry import currents_to_dof_forces
 from esu.core.modes import Mode
 from esu.core.plant import PlantModel
 from esu.core.rigconfig import rig_config
@@ -305,9 +306,8 @@ def disturbance_from_log(
         cols = ("i_meas_l", "i_meas_r") if {"i_meas_l", "i_meas_r"} <= set(df.columns) else ("i_des_l", "i_des_r")
         if not set(cols) <= set(df.columns):
             raise ReplayDataError(f"a free-spring run needs the currents {cols}; the log has {list(df.columns)}")
-        kf = geo["force_constant_n_per_a"]
-        F = np.c_[kf[0] * np.asarray(df[cols[0]], float), kf[1] * np.asarray(df[cols[1]], float)]
-        u = np.c_[F[:, 0] + F[:, 1], geo["actuator_arm_m"] * (F[:, 0] - F[:, 1])]
+        u = np.c_[currents_to_dof_forces(df[cols[0]], df[cols[1]], geo["actuator_arm_m"],
+                                         geo["force_constant_n_per_a"], ReplayDataError)]
     if progress:
         progress(f"disturbance: {'reference (blocked)' if blocked else 'free-spring'} run {source}, "
                  f"{len(df)} samples, Kalman smoother")

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import scipy.signal
 
+from esu.core.geometry import sensors_to_dof
 from esu.core.modes import Mode
 from esu.core.rigconfig import rig_config
 from replay.errors import ReplayDataError
@@ -156,7 +157,7 @@ def validate_prediction(prediction: Prediction, measured_log: Any, *, name: str 
         raise ReplayDataError(f"{name or 'the measured run'} has blocked-spring samples; expected a stabilized run")
     t = np.asarray(df["t"], dtype=float)
     tau_d = np.asarray(df["tau_d"], dtype=float) if "tau_d" in df else 0.0
-    e_meas = tau_d - 0.5 * (np.asarray(df["x_l"], float) + np.asarray(df["x_r"], float))
+    e_meas = tau_d - sensors_to_dof(df["x_l"], df["x_r"], rig.d_m, ReplayDataError)[0]
     settle = prediction.spec.settle_s
     keep = t >= t[0] + settle
     if keep.sum() < 256:

@@ -1,9 +1,10 @@
-"""Actuator and decoupled DOF coordinates (eq. 2 of the paper and the allocation of docs/interfaces.md)."""
+"""Actuator and decoupled DOF coordinates of 1-D time series (eq. 2 and the allocation; defined in :mod:`esu.core.geometry`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from esu.core import geometry
 from sysid.errors import SysidError
 
 __all__ = ["sensors_to_dof", "currents_to_dof_forces", "dof_forces_to_currents"]
@@ -16,17 +17,10 @@ def _as_1d(name: str, x: np.ndarray) -> np.ndarray:
     return a
 
 
-def _force_constants(k_f: float | tuple[float, float] | list[float]) -> tuple[float, float]:
-    k = np.broadcast_to(np.asarray(k_f, dtype=float), (2,))
-    if not np.all(np.isfinite(k)) or np.any(k <= 0):
-        raise SysidError(f"force constants must be positive [N/A]; found {k_f!r}")
-    return float(k[0]), float(k[1])
-
-
 def sensors_to_dof(x_l: np.ndarray, x_r: np.ndarray, d_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Left/right sensor readings [m] to translation ``tau`` [m] and rotation ``phi`` [rad].
 
-    ``tau = (x_l + x_r) / 2``, ``phi = (x_l - x_r) / d``  (eq. 2, small angles).
+    ``tau = (x_l + x_r) / 2``, ``phi = (x_l - x_r) / d``  (eq. 2, small angles; :mod:`esu.core.geometry`).
 
     Parameters
     ----------
@@ -35,10 +29,7 @@ def sensors_to_dof(x_l: np.ndarray, x_r: np.ndarray, d_m: float) -> tuple[np.nda
     d_m : float
         Sensor spacing [m].
     """
-    if not (np.isfinite(d_m) and d_m > 0):
-        raise SysidError(f"sensor spacing d_m must be a positive length [m]; found {d_m!r}")
-    xl, xr = _as_1d("x_l", x_l), _as_1d("x_r", x_r)
-    return 0.5 * (xl + xr), (xl - xr) / d_m
+    return geometry.sensors_to_dof(_as_1d("x_l", x_l), _as_1d("x_r", x_r), d_m, SysidError)
 
 
 def currents_to_dof_forces(
@@ -48,11 +39,8 @@ def currents_to_dof_forces(
 
     ``F = k_f i``; ``u_tau = F_l + F_r``; ``u_phi = r_a (F_l - F_r)``.
     """
-    kl, kr = _force_constants(force_constant_n_per_a)
-    if not (np.isfinite(actuator_arm_m) and actuator_arm_m > 0):
-        raise SysidError(f"actuator_arm_m must be a positive length [m]; found {actuator_arm_m!r}")
-    f_l, f_r = kl * _as_1d("i_l", i_l), kr * _as_1d("i_r", i_r)
-    return f_l + f_r, actuator_arm_m * (f_l - f_r)
+    return geometry.currents_to_dof_forces(_as_1d("i_l", i_l), _as_1d("i_r", i_r), actuator_arm_m,
+                                           force_constant_n_per_a, SysidError)
 
 
 def dof_forces_to_currents(
@@ -62,10 +50,5 @@ def dof_forces_to_currents(
 
     ``F_l = u_tau/2 + u_phi/(2 r_a)``, ``F_r = u_tau/2 - u_phi/(2 r_a)``, ``i = F / k_f``.
     """
-    kl, kr = _force_constants(force_constant_n_per_a)
-    if not (np.isfinite(actuator_arm_m) and actuator_arm_m > 0):
-        raise SysidError(f"actuator_arm_m must be a positive length [m]; found {actuator_arm_m!r}")
-    ut, up = _as_1d("u_tau", u_tau), _as_1d("u_phi", u_phi)
-    f_l = 0.5 * ut + up / (2.0 * actuator_arm_m)
-    f_r = 0.5 * ut - up / (2.0 * actuator_arm_m)
-    return f_l / kl, f_r / kr
+    return geometry.dof_forces_to_currents(_as_1d("u_tau", u_tau), _as_1d("u_phi", u_phi), actuator_arm_m,
+                                           force_constant_n_per_a, SysidError)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 
+from esu.core.geometry import dof_to_sensors
 from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A
 from sysid._kernels import closed_loop_simulate, ss_simulate
 from sysid.coordinates import dof_forces_to_currents
@@ -81,10 +82,10 @@ def stabilizer_frame(plant: PlantModel, u_tau: np.ndarray, u_phi: np.ndarray, fs
     rng_noise = rng
     tau = simulate_open_loop(plant.tau, u_tau, fs_hz, rng_noise)
     phi = simulate_open_loop(plant.phi, u_phi, fs_hz, rng_noise)
-    # invert eq. 2: x_l = tau + d/2 phi, x_r = tau - d/2 phi
     n = tau.size
-    x_l = tau + 0.5 * d_m * phi + output_noise(n, rng, white_std=sensor_white_std, coloured_std=sensor_coloured_std)
-    x_r = tau - 0.5 * d_m * phi + output_noise(n, rng, white_std=sensor_white_std, coloured_std=sensor_coloured_std)
+    x_l, x_r = dof_to_sensors(tau, phi, d_m)  # inverse of eq. 2
+    x_l = x_l + output_noise(n, rng, white_std=sensor_white_std, coloured_std=sensor_coloured_std)
+    x_r = x_r + output_noise(n, rng, white_std=sensor_white_std, coloured_std=sensor_coloured_std)
     i_l, i_r = dof_forces_to_currents(u_tau, u_phi, actuator_arm_m, force_constant_n_per_a)
     return pd.DataFrame({
         "t": np.arange(n) / fs_hz, "x_l": x_l, "x_r": x_r, "i_des_l": i_l, "i_des_r": i_r,

@@ -8,6 +8,8 @@ import signal
 import sys
 from pathlib import Path
 
+from esu.core.rigconfig import DEFAULT_FS_HZ
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -17,7 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to listen on (default 127.0.0.1; at the rig the interface facing the target)")
     parser.add_argument("--port", type=int, default=50_000, help="UDP port (default 50000; 0 = any free port)")
-    parser.add_argument("--fs-hz", type=float, default=5000.0, help="stabilizer sample rate [Hz] (default 5000)")
+    parser.add_argument("--fs-hz", type=float, default=DEFAULT_FS_HZ,
+                        help=f"stabilizer sample rate [Hz] (default {DEFAULT_FS_HZ:g})")
     parser.add_argument("--config", metavar="RUN.json",
                         help="run configuration merged into esu.config (d_m, force constants, controller, ...)")
     parser.add_argument("--duration-s", type=float, help="stop after this many seconds")
