@@ -46,7 +46,7 @@ from sysid.frf import Frf
 from sysid.model import DofModel, PlatformMode, RobotPair
 from sysid.zoh import section_roots, zoh_response
 
-__all__ = ["MlFit", "ml_fit", "model_response", "model_response_jac", "pack", "label_pairs"]
+__all__ = ["MlFit", "MlSolution", "ml_fit", "ml_solve", "model_response", "model_response_jac", "pack", "label_pairs"]
 
 TWO_PI = 2.0 * math.pi
 
@@ -277,20 +277,75 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     MlFit
     """
     dt = 1.0 / frf.fs_hz
+    n_pairs = len(init.robot_pairs)
+    th0 = pack(init, dt)
+    # bounds: frequencies within a decade of the band, damping in [1e-5, 2], gain within e^+-40
+    f = frf.f_hz
+    lo = np.full(th0.size, -40.0)
+    hi = np.full(th0.size, 40.0)
+    f_idx = [1] + [3 + 4 * k for k in range(n_pairs)] + [5 + 4 * k for k in range(n_pairs)]
+    z_idx = [2] + [4 + 4 * k for k in range(n_pairs)] + [6 + 4 * k for k in range(n_pairs)]
+    lo[f_idx], hi[f_idx] = math.log(0.1 * f.min()), math.log(10.0 * f.max())
+    lo[z_idx], hi[z_idx] = math.log(1e-5), math.log(2.0)
+    # the delay may go slightly below 0 so an undelayed plant is not estimated on the bound
+    lo[-1], hi[-1] = -0.5, max_delay_samples
+    sol = ml_solve(frf, lambda th, ff, jac: model_response_jac(th, ff, dt, jac=jac), th0, lo, hi,
+                   fit_delay=fit_delay, feedback=feedback, what=f"ML fit with {n_pairs} robot pair(s)")
+    cov = sol.cov
+    return MlFit(model=_unpack(sol.theta, np.nan_to_num(cov, nan=0.0) if fit_delay else cov, dt), theta=sol.theta,
+                 cov=cov, chi2=sol.chi2, dof=sol.dof, n_pairs=n_pairs, success=sol.success, var_dof=sol.var_dof,
+                 sum_r=sol.sum_r)
+
+
+@dataclass(frozen=True, eq=False)
+class MlSolution:
+    """Optimum of :func:`ml_solve`: parameters, covariance (inflated by ``max(1, chi2/dof)``), fit statistics."""
+
+    theta: np.ndarray
+    cov: np.ndarray
+    chi2: float
+    dof: int
+    success: bool
+    var_dof: float
+    sum_r: float
+    n_lines: int
+
+
+def ml_solve(frf: Frf, response_jac, th0: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, fit_delay: bool = True,
+             feedback: np.ndarray | None = None, what: str = "ML fit", tol: float = 1e-12,
+             max_nfev: int = 400) -> MlSolution:
+    """Frequency-domain ML fit of any parameterized response (Gaussian or Student-t, see the module docstring).
+
+    Parameters
+    ----------
+    frf : Frf
+        Measured FRF with line variances (cut to the fit band).
+    response_jac : callable
+        ``response_jac(theta, f_hz, jac) -> (P, dP/dtheta or None)``, the model on the lines; the
+        last entry of ``theta`` is the delay (held at ``th0[-1]`` when ``fit_delay`` is false).
+    th0, lo, hi : ndarray, shape (p,)
+        Start values and bounds.
+    feedback : ndarray of complex, optional
+        Known controller ``K`` on the lines: fit ``T = P / (1 - P K)`` to ``frf`` (see :func:`ml_fit`).
+    what : str
+        Name of the fit in error messages.
+    tol, max_nfev : float, int
+        ``xtol = ftol = gtol`` and the evaluation limit of ``scipy.optimize.least_squares``.
+    """
     f = frf.f_hz
     H = frf.H
     finite = np.isfinite(frf.var) & (frf.var > 0)
-    if np.count_nonzero(finite) < 4 * len(init.robot_pairs) + 4:
+    if np.count_nonzero(finite) < th0.size:
         raise SysidError(
-            f"ML fit with {len(init.robot_pairs)} robot pair(s) needs at least {4 * len(init.robot_pairs) + 4} "
-            f"lines with a finite variance; found {int(np.count_nonzero(finite))}"
+            f"{what} needs at least {th0.size} lines with a finite variance; found {int(np.count_nonzero(finite))}"
         )
     f, H, inv_sd = f[finite], H[finite], 1.0 / np.sqrt(frf.var[finite] / 2.0)
     Kf = None if feedback is None else np.asarray(feedback, dtype=complex)[finite]
-    th0 = pack(init, dt)
     free = np.ones(th0.size, dtype=bool)
     if not fit_delay:
         free[-1] = False
+    th0 = np.asarray(th0, dtype=float)
+    th0 = np.concatenate([np.clip(th0[:-1], lo[:-1] + 1e-6, hi[:-1] - 1e-6), th0[-1:]])
 
     def full(x: np.ndarray) -> np.ndarray:
         th = th0.copy()
@@ -305,7 +360,7 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
 
     def whitened(x: np.ndarray, jac: bool) -> tuple[np.ndarray, np.ndarray | None]:
         # e_k = (M_k - H_k) sqrt(2) / s_k: real and imaginary parts of unit variance, r_k = |e_k|^2
-        P, dP = model_response_jac(full(x), f, dt, jac=jac)
+        P, dP = response_jac(full(x), f, jac)
         M = P if Kf is None else P / (1.0 - P * Kf)
         if dP is not None and Kf is not None:
             dP = dP / ((1.0 - P * Kf) ** 2)[:, None]
@@ -327,19 +382,9 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
             J = np.sqrt(c)[:, None] * J + (e * dc / (2.0 * np.sqrt(c)))[:, None] * dr
         return np.vstack([J.real, J.imag])
 
-    # bounds: frequencies within a decade of the band, damping in [1e-5, 2], gain within e^+-40
-    lo = np.full(th0.size, -40.0)
-    hi = np.full(th0.size, 40.0)
-    f_idx = [1] + [3 + 4 * k for k in range(len(init.robot_pairs))] + [5 + 4 * k for k in range(len(init.robot_pairs))]
-    z_idx = [2] + [4 + 4 * k for k in range(len(init.robot_pairs))] + [6 + 4 * k for k in range(len(init.robot_pairs))]
-    lo[f_idx], hi[f_idx] = math.log(0.1 * f.min()), math.log(10.0 * f.max())
-    lo[z_idx], hi[z_idx] = math.log(1e-5), math.log(2.0)
-    th0 = np.clip(th0, lo + 1e-6, hi - 1e-6)
-    # the delay may go slightly below 0 so an undelayed plant is not estimated on the bound
-    lo[-1], hi[-1] = -0.5, max_delay_samples
     x0 = np.clip(th0[free], lo[free] + 1e-9, hi[free] - 1e-9)
-    opts = dict(jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale="jac", xtol=1e-12, ftol=1e-12,
-                gtol=1e-12, max_nfev=400)
+    opts = dict(jac=jac, bounds=(lo[free], hi[free]), method="trf", x_scale="jac", xtol=tol, ftol=tol,
+                gtol=tol, max_nfev=max_nfev)
     if student:
         # the Gaussian fit first (fewer iterations from far away), then the t likelihood from its optimum
         t_mode[0] = False
@@ -365,6 +410,5 @@ def ml_fit(frf: Frf, init: DofModel, *, fit_delay: bool = True, max_delay_sample
     cov[np.ix_(free, free)] = cov_free
     if not fit_delay:
         cov[-1, -1] = np.nan
-    return MlFit(model=_unpack(theta, np.nan_to_num(cov, nan=0.0) if fit_delay else cov, dt), theta=theta,
-                 cov=cov, chi2=chi2, dof=dof, n_pairs=len(init.robot_pairs), success=bool(sol.success), var_dof=nu,
-                 sum_r=sum_r)
+    return MlSolution(theta=theta, cov=cov, chi2=chi2, dof=dof, success=bool(sol.success), var_dof=nu, sum_r=sum_r,
+                      n_lines=int(f.size))

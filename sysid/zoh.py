@@ -91,7 +91,8 @@ def zoh_response(poles: np.ndarray, zeros: np.ndarray, gain: float, f_hz: np.nda
     Parameters
     ----------
     poles : ndarray of complex, shape (n,)
-        Distinct, nonzero continuous poles [rad/s] (conjugates both listed).
+        Distinct continuous poles [rad/s] (conjugates both listed); at most one exactly at 0 (an
+        integrator: ``H0 = r0 T z^-(d+1) (z^-1 / (1 - z^-1) + 1 - eps)``).
     zeros : ndarray of complex, shape (m,), ``m <= n``
         Continuous zeros [rad/s].
     gain : float
@@ -124,11 +125,33 @@ def zoh_response(poles: np.ndarray, zeros: np.ndarray, gain: float, f_hz: np.nda
     dpoles = np.zeros((n, q), complex) if dpoles is None else np.asarray(dpoles, complex).reshape(n, q)
     dzeros = np.zeros((m, q), complex) if dzeros is None else np.asarray(dzeros, complex).reshape(m, q)
     dlg = np.zeros(q) if dlngain is None else np.asarray(dlngain, float).reshape(q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # a trial step onto a double pole gives non-finite residues; the optimizer rejects that step
+        return _zoh(poles, zeros, gain, f_hz, dt, delay_samples, dpoles, dzeros, dlg, q, n, m, jac)
+
+
+def _zoh(poles, zeros, gain, f_hz, dt, delay_samples, dpoles, dzeros, dlg, q, n, m, jac):
     r, dr = _residues(poles, zeros, complex(gain), dpoles, dzeros, dlg)
     D = complex(gain) if m == n else 0.0
     d = math.floor(delay_samples)
     eps = float(delay_samples - d)
     zinv = np.exp(-1j * TWO_PI * np.asarray(f_hz, dtype=float) * dt)
+    z1 = zinv ** (d + 1)
+    zd = zinv**d
+    # a pole at the origin (an integrator r0 / s): step response r0 (t - tau), giving
+    # H0 = r0 T z^-(d+1) (z^-1 / (1 - z^-1) + 1 - eps)
+    origin = poles == 0
+    H0 = np.zeros(zinv.size, complex)
+    dH0 = np.zeros((zinv.size, q), complex)
+    dH0_dx = np.zeros(zinv.size, complex)
+    if np.any(origin):
+        integ = zinv / (1.0 - zinv) + 1.0 - eps
+        r0, dr0 = r[origin].sum(), dr[origin].sum(axis=0)
+        H0 = r0 * dt * z1 * integ
+        dH0 = (dt * z1 * integ)[:, None] * dr0[None, :]
+        dH0_dx = -r0 * dt * z1
+        keep = ~origin
+        poles, r, dr, dpoles = poles[keep], r[keep], dr[keep], dpoles[keep]
     lam = np.exp(poles * dt)
     ex = np.exp(poles * dt * (1.0 - eps))
     rp = r / poles
@@ -136,9 +159,7 @@ def zoh_response(poles: np.ndarray, zeros: np.ndarray, gain: float, f_hz: np.nda
     S0 = -np.sum(rp)
     G = 1.0 / (1.0 - lam[None, :] * zinv[:, None])
     B = (1.0 - zinv)[:, None] * G
-    z1 = zinv ** (d + 1)
-    zd = zinv**d
-    H = z1 * (S0 + B @ c) + D * ((1.0 - eps) * zd + eps * z1)
+    H = z1 * (S0 + B @ c) + D * ((1.0 - eps) * zd + eps * z1) + H0
     if not jac:
         return H, None, None
     drp = dr / poles[:, None] - (rp / poles)[:, None] * dpoles
@@ -146,8 +167,8 @@ def zoh_response(poles: np.ndarray, zeros: np.ndarray, gain: float, f_hz: np.nda
     dc = ex[:, None] * drp + (c * dt * (1.0 - eps))[:, None] * dpoles
     dlam = (lam * dt)[:, None] * dpoles
     L = B * G * zinv[:, None] * c[None, :]  # dB_i / d lambda_i * c_i
-    dH = z1[:, None] * (dS0[None, :] + B @ dc + L @ dlam)
+    dH = z1[:, None] * (dS0[None, :] + B @ dc + L @ dlam) + dH0
     if m == n:
         dH = dH + (((1.0 - eps) * zd + eps * z1) * D)[:, None] * dlg[None, :]
-    dH_dx = z1 * (B @ (-c * poles * dt)) + D * (z1 - zd)
+    dH_dx = z1 * (B @ (-c * poles * dt)) + D * (z1 - zd) + dH0_dx
     return H, dH, dH_dx
