@@ -48,7 +48,7 @@ def run(worker: int, workers: int, logs: int, seed: int, timeout: float, keep: s
     tally: collections.Counter = collections.Counter()
     failures = []
     path = tmp / "case.mcap"
-    slowest = 0.0
+    slowest = (0.0, None)
     for k in range(worker, logs, workers):
         rng = np.random.default_rng([seed, k])
         orig = originals[k % 2]
@@ -79,7 +79,7 @@ def run(worker: int, workers: int, logs: int, seed: int, timeout: float, keep: s
                 failures.append((k, kind, salvage, traceback.format_exc(limit=3)[-500:]))
             finally:
                 signal.setitimer(signal.ITIMER_REAL, 0)
-            slowest = max(slowest, time.perf_counter() - t)
+            slowest = max(slowest, (time.perf_counter() - t, (k, kind, salvage)), key=lambda x: x[0])
             if failures and failures[-1][0] == k and keep:
                 Path(keep).mkdir(parents=True, exist_ok=True)
                 (Path(keep) / f"case_{seed}_{k}_{kind}.mcap").write_bytes(data)
@@ -122,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
             extra = f"   (salvage=True {tally.get(key + ' salvage=True', 0)}, salvage=False {tally.get(key + ' salvage=False', 0)})"
         print(f"  {key:<20} {tally.get(key, 0)}{extra}")
     print(f"  {'peak RSS':<20} {max(r['peak_rss_mb'] for r in results):.0f} MB (per worker process)")
-    print(f"  {'slowest read':<20} {max(r['slowest_s'] for r in results):.2f} s")
+    t_max, (k, kind, salvage) = max((r["slowest_s"] for r in results), key=lambda x: x[0])
+    print(f"  {'slowest read':<20} {t_max:.2f} s (log {k}, {kind}, salvage={salvage}; wall time, load included)")
     for k, kind, salvage, what in failures[:20]:
         print(f"  FAIL log {k} ({kind}, salvage={salvage}): {what}")
     return 1 if failures else 0
