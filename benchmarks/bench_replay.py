@@ -18,7 +18,8 @@ saturates:
   span and scaled per step.
 
 Single thread: ``NUMBA_NUM_THREADS=1`` (set before numba loads) and one BLAS thread
-(threadpoolctl). Each of our timings is the median (and best) of 7 repetitions of the full 60 s;
+(threadpoolctl), except the Monte Carlo: 50 draws of the same 60 s on one Python thread and on one
+thread per core (``replay.montecarlo.default_workers``; the compiled kernels release the GIL). Each of our timings is the median (and best) of 7 repetitions of the full 60 s;
 the machine's load is printed alongside.
 
 Run: ``.venv/bin/python benchmarks/bench_replay.py``. Prints times, real-time factors and ratios.
@@ -40,6 +41,8 @@ from controller import Stabilizer, stabilizer_matrices, tune  # noqa: E402
 from replay.disturbance import Disturbance  # noqa: E402
 from replay.kalman import SCALE, fixed_gain_smoother, kalman_model, steady_state, tool_motion  # noqa: E402
 from replay.loop import run_closed_loop  # noqa: E402
+from replay.metrics import Spec  # noqa: E402
+from replay.montecarlo import Draws, default_workers, monte_carlo  # noqa: E402
 from replay.plant import loop_plant  # noqa: E402
 from replay.predict import predict  # noqa: E402
 from replay.sensor import SensorModel  # noqa: E402
@@ -80,6 +83,20 @@ def linear_closed_loop(plant, m):
     C[:, ip] = plant.C
     D[:, :2] = np.eye(2)
     return A, B, C, D
+
+
+def _with_sigmas(model: PlantModel, rel: float = 0.02) -> PlantModel:
+    """The model with 2 % standard deviations on its frequencies and gains, 20 % on the damping."""
+    import dataclasses
+
+    def dof(x):
+        p = dataclasses.replace(x.platform, f_hz_std=rel * x.platform.f_hz, zeta_std=0.2 * x.platform.zeta,
+                                gain_std=rel * x.platform.gain)
+        pairs = tuple(dataclasses.replace(r, pole_f_hz_std=rel * r.pole_f_hz, zero_f_hz_std=rel * r.zero_f_hz)
+                      for r in x.robot_pairs)
+        return dataclasses.replace(x, platform=p, robot_pairs=pairs)
+
+    return dataclasses.replace(model, tau=dof(model.tau), phi=dof(model.phi))
 
 
 def python_loop(plant, config, w, noise, quant):
@@ -162,10 +179,25 @@ def _main() -> None:
     print(f"  saturated samples in this run (peak force limited to 0.8 N): {out.saturated.mean():.1%}")
     # predict() end to end on the same motion (plant sampling, controller matrices, metrics, verdict)
     dist = Disturbance(np.arange(n) / FS, w, w, FS, True, sensor, (1.0, 1.0), "bench")
-    predict(dist, model, config_sat)
-    t_pred, b_pred = _repeat(lambda: predict(dist, model, config_sat, rng=rng), 5)
-    print(f"  ours  predict() end to end (+ ZOH sampling, matrices, metrics, verdict):   {t_pred * 1e3:7.1f} ms "
+    predict(dist, model, config_sat, draws=None)
+    t_pred, b_pred = _repeat(lambda: predict(dist, model, config_sat, rng=rng, draws=None), 5)
+    print(f"  ours  predict() end to end, one draw (+ ZOH sampling, matrices, metrics, verdict): {t_pred * 1e3:7.1f} ms "
           f"(best {b_pred * 1e3:.1f}) -> {DURATION_S / t_pred:,.0f}x real time")
+    # the Monte Carlo: 50 draws of the same 60 s, parallel over draws (threads; kernels release the GIL)
+    mc_one = lambda workers: monte_carlo(dist, model, m_sat, sensor, Spec(), draws=Draws(50, 1),  # noqa: E731
+                                         workers=workers)
+    mc_one(2)
+    t_mc1, b_mc1 = _repeat(lambda: mc_one(1), 3)
+    t_mc, b_mc = _repeat(lambda: mc_one(default_workers()), 3)
+    print(f"  ours  MONTE CARLO, 50 sensor-noise draws, 1 thread:  {t_mc1:6.2f} s (best {b_mc1:.2f}) "
+          f"= {t_mc1 / 50 * 1e3:.1f} ms/draw vs one replay {t_rep * 1e3:.1f} ms")
+    print(f"  ours  MONTE CARLO, 50 sensor-noise draws, {default_workers()} threads: {t_mc:6.2f} s (best {b_mc:.2f}) "
+          f"-> {t_mc1 / t_mc:.2f}x the 1-thread speed; target <= 2 s: {'met' if t_mc <= 2.0 else 'NOT met'}")
+    unc = _with_sigmas(model)
+    predict(dist, unc, config_sat, draws=Draws(2, 2))
+    t_mcp, b_mcp = _repeat(lambda: predict(dist, unc, config_sat, draws=Draws(10, 5)), 3)
+    print(f"  ours  predict() end to end, 10 noise x 5 plant draws (2 % sigmas; T_m redrawn), {default_workers()} "
+          f"threads: {t_mcp:6.2f} s (best {b_mcp:.2f})")
     # the extraction pre-step: fixed-gain Kalman filter + RTS smoother + T, both DOF (reference run)
     kms = [kalman_model(dof, FS, 1e-7, 10.0, blocked=True) for dof in (model.tau, model.phi)]
     sss = [steady_state(km) for km in kms]

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -31,7 +31,8 @@ from replay.kalman import SCALE, fit_process_noise, fixed_gain_smoother, kalman_
 from replay.loop import simulate_linear
 from replay.plant import discrete_plant
 from replay.seeding import content_hash
-from replay.sensor import SensorModel, ar_fit, estimate_quantization, fit_slow_component_psd, noise_floor_std
+from replay.noise_model import fit_noise, noise_records, quiet_intervals
+from replay.sensor import SensorModel, ar_fit, estimate_quantization, noise_floor_std
 
 __all__ = ["Disturbance", "extract_disturbance", "disturbance_from_log", "run_geometry", "quiet_segment"]
 
@@ -211,54 +212,31 @@ def quiet_segment(robot: Any, *, max_speed_m_s: float = 1e-3, min_s: float = 0.2
     """A still interval ``(t0, t1)`` [s] of the robot's TCP (speed below ``max_speed_m_s``).
 
     The interval at the start of the run (before any motion) is preferred; otherwise the longest
-    one, beginning ``ring_s`` after the motion stopped (the robot's modes ring down after a stop).
-    ``robot`` is the ``/robot/state`` frame (columns ``t``, ``tcp_pose_0..2``). ``None`` when no
-    interval of at least ``min_s`` remains.
+    one (:func:`replay.noise_model.quiet_intervals`). ``None`` when no interval of at least ``min_s`` remains.
     """
-    try:
-        t = np.asarray(robot["t"], dtype=float)
-        p = np.c_[[np.asarray(robot[f"tcp_pose_{i}"], dtype=float) for i in range(3)]].T
-    except (KeyError, TypeError):
+    iv = quiet_intervals(robot, max_speed_m_s=max_speed_m_s, min_s=min_s, margin_s=margin_s, ring_s=ring_s)
+    if not iv:
         return None
-    if t.size < 3:
-        return None
-    v = np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
-    quiet = np.r_[False, v < max_speed_m_s, False]
-    edges = np.flatnonzero(np.diff(quiet.astype(int)))
-    best = None
-    for a, b in zip(edges[::2], edges[1::2]):
-        t0 = t[a] + (margin_s if a == 0 else ring_s)
-        t1 = t[b - 1] - margin_s
-        if t1 - t0 < min_s:
-            continue
-        if a == 0:
-            return float(t0), float(t1)
-        if best is None or t1 - t0 > best[1] - best[0]:
-            best = (float(t0), float(t1))
-    return best
+    t_start = float(np.asarray(robot["t"], dtype=float)[0])
+    if abs(iv[0][0] - (t_start + margin_s)) < 1e-9:
+        return iv[0]
+    return max(iv, key=lambda ab: ab[1] - ab[0])
 
 
-def robot_mode_bands(model: PlantModel, rel: float = 0.25) -> tuple[tuple[float, float], ...]:
-    """Frequency bands [Hz] around the robot's pole and zero frequencies of both DOF (``±rel``)."""
-    bands = []
-    for dof in (model.tau, model.phi):
-        for r in dof.robot_pairs:
-            for f in (r.pole_f_hz, r.zero_f_hz):
-                bands.append(((1 - rel) * f, (1 + rel) * f))
-    return tuple(bands)
-
-
-def _with_slow_noise(sensor: SensorModel, x: np.ndarray, t: np.ndarray, seg: tuple[float, float], fs_hz: float,
-                     model: PlantModel) -> SensorModel:
-    sel = (t >= seg[0]) & (t <= seg[1])
-    if sel.sum() < 400:
-        return sensor
-    # spectral fit with the white level known and the robot's (still ringing) modes left out
-    std_c, f_c = fit_slow_component_psd(x[sel], fs_hz, sensor.noise_std_m, robot_mode_bands(model))
-    if std_c <= 0:
-        return replace(sensor, source=f"{sensor.source}; no slow part in quiet segment {seg[0]:.2f}-{seg[1]:.2f} s")
-    return replace(sensor, coloured_std_m=std_c, coloured_corner_hz=f_c,
-                   source=f"{sensor.source}; slow part from quiet segment {seg[0]:.2f}-{seg[1]:.2f} s")
+def sensor_from_noise_logs(base: SensorModel, logs: Sequence[tuple[str, Any]], model: PlantModel,
+                          fs_hz: float) -> SensorModel:
+    """``base`` (white level, quantization) with white and slow part fitted jointly to every noise record
+    of ``logs`` (``(name, log)`` pairs; :mod:`replay.noise_model`), each with its standard deviation.
+    ``base`` unchanged (and said so in its source) when the logs hold no record."""
+    recs = [r for name, lg in logs for r in noise_records(lg, model, source=name)]
+    if not recs:
+        return replace(base, source=f"{base.source}; no quiet stretch: no slow part")
+    fit = fit_noise(recs, fs_hz, white_guess_m=base.noise_std_m)
+    return replace(base, noise_std_m=fit.white_std_m, noise_ar=(), coloured_std_m=fit.coloured_std_m,
+                   coloured_corner_hz=fit.corner_hz, noise_std_m_std=fit.white_std_m_std,
+                   coloured_std_m_std=fit.coloured_std_m_std, coloured_corner_hz_std=fit.corner_hz_std,
+                   source=f"Whittle fit of white + slow part to {len(recs)} quiet record(s), {fit.seconds:.1f} s: "
+                          + "; ".join(fit.sources))
 
 
 def disturbance_from_log(
@@ -268,6 +246,7 @@ def disturbance_from_log(
     sensor: SensorModel | None = None,
     source: str = "",
     progress: Callable[[str], None] | None = None,
+    noise_logs: Sequence[tuple[str, Any]] = (),
 ) -> Disturbance:
     """The open-loop tool motion of a read log (:class:`logging_io.Log`).
 
@@ -275,9 +254,10 @@ def disturbance_from_log(
     is treated as free springs with the measured currents (``i_meas_*``, else ``i_des_*``) as the
     actuator input. A run that mixes blocked and free samples is refused.
 
-    Without a given ``sensor``, the noise is estimated from the run (see :func:`extract_disturbance`);
-    for a reference run, the slow noise part is fitted on the longest interval in which the robot
-    stands still (from ``/robot/state``). In a stabilized run the controller hides the slow part
+    Without a given ``sensor``, the noise is estimated (see :func:`extract_disturbance`); for a
+    reference run, white level and slow part are fitted jointly (:func:`sensor_from_noise_logs`) to
+    the run's own stillness at its start and to every noise record of ``noise_logs`` (``(name, log)``
+    pairs, e.g. the open-loop identification runs of the same rig). In a stabilized run the controller hides the slow part
     from its own sensors, so it is not estimated there: pass the reference run's sensor model.
     """
     df = log.stabilizer
@@ -313,9 +293,7 @@ def disturbance_from_log(
                  f"{len(df)} samples, Kalman smoother")
     dist = extract_disturbance(x, geo["fs_hz"], model, d_m=geo["d_m"], blocked=blocked, u=u, sensor=sensor,
                                source=source)
-    if sensor is None and blocked and "/robot/state" in getattr(log, "topics", {}):
-        seg = quiet_segment(log.robot)
-        if seg is not None:
-            t = np.asarray(df["t"], dtype=float)
-            dist = replace(dist, sensor=_with_slow_noise(dist.sensor, x, t, seg, geo["fs_hz"], model))
+    if sensor is None and (blocked or noise_logs):
+        own = [(source or "run", log)] if blocked and "/robot/state" in getattr(log, "topics", {}) else []
+        dist = replace(dist, sensor=sensor_from_noise_logs(dist.sensor, own + list(noise_logs), model, geo["fs_hz"]))
     return dist

@@ -10,9 +10,10 @@ import numpy as np
 from esu.core.dofs import DOFS
 from replay.metrics import fmt_num
 from replay.predict import Prediction
+from replay.uncertainty import draw_dof, n_parameters
 from replay.validation import Validation, error_psd
 
-__all__ = ["error_time_figure", "spectra_figure", "bode_figure", "model_figure", "envelope", "log_binned"]
+__all__ = ["headline", "error_time_figure", "spectra_figure", "bode_figure", "model_figure", "envelope", "log_binned"]
 
 
 def _plt():
@@ -57,47 +58,74 @@ def log_binned(f: np.ndarray, psd: np.ndarray, n_bins: int = 300) -> tuple[np.nd
     return fb, pb
 
 
-def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: float | None = None, title: str = ""):
-    """Tool error over time without and with stabilization (the paper's Figs. 5-7).
+def headline(p: Prediction) -> str:
+    """The verdict and the band first: ``PASS: max |e_tau| 6.16 µm (5-95 % 5.57-7.35) vs 20 µm, P(> 20 µm) = 0``."""
+    med, lo, hi = p.band("max_abs_e_tau_um")
+    lim = p.spec.max_abs_e_tau_um
+    text = f"{p.verdict.label.upper()}: max |e_tau| {med:.2f} µm"
+    if p.mc is not None:
+        text += f" (5-95 % {lo:.2f}-{hi:.2f}, {p.mc.draws.total} draws)"
+    if lim is not None:
+        text += f" vs {fmt_num(lim)} µm"
+        if p.mc is not None:
+            text += f", P(> {fmt_num(lim)} µm) = {p.mc.p_exceed('max |e_tau|'):.2g} (max risk {fmt_num(p.mc.max_risk)})"
+    return text
 
-    ``limit_um`` (default: the prediction's spec, ``p.spec.max_abs_e_tau_um``) is drawn as ``±limit`` lines.
+
+def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: float | None = None, title: str = "",
+                      n_buckets: int = 600):
+    """Tool error over time without and with stabilization (the paper's Figs. 5-7), verdict and band on top.
+
+    The stabilized panel shows the Monte Carlo draws as a shaded envelope (per time bucket the max
+    ``|e_tau|`` of each draw; its median and 5-95 % over the draws, mirrored to ``±``), the nominal
+    draw's true error, the measured run where given, and ``±limit_um`` (default: the prediction's
+    spec, ``p.spec.max_abs_e_tau_um``). Long traces are drawn as min/max envelopes of ``n_buckets``.
     """
     if limit_um is None:
         limit_um = p.spec.max_abs_e_tau_um
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True)
     sig, dist = p.signals, p.disturbance
+    env = lambda t, y: envelope(t, y, n_buckets)  # noqa: E731
+    fig.suptitle(headline(p), fontsize=10, color="tab:red" if not p.verdict.passed else "tab:green", x=0.01,
+                 ha="left")
     ax = axes[0]
-    ax.plot(*envelope(dist.t, -dist.d[:, 0] * 1e6), color="0.45", lw=0.8, label="unstabilized (robot motion at the tool)")
+    ax.plot(*env(dist.t, -dist.d[:, 0] * 1e6), color="0.45", lw=0.8, label="unstabilized (robot motion at the tool)")
     ax.set_ylabel("e_tau [µm]")
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(title or "tool error without and with stabilization")
+    ax.set_title(title or "tool error without and with stabilization", fontsize=10)
     ax = axes[1]
-    ax.plot(*envelope(sig.t, -sig.y_meas[:, 0] * 1e6), color="tab:cyan", lw=0.6, alpha=0.8, label="predicted, as the sensors show it")
-    if v is not None:
-        ax.plot(*envelope(v.t_measured, v.e_measured_sensed * 1e6), color="tab:orange", lw=0.6, alpha=0.7, label="measured run, sensors")
-        if v.e_truth is not None:
-            ax.plot(*envelope(v.t_measured[: v.e_truth.size], v.e_truth * 1e6), color="k", lw=0.7, label="measured run, truth")
-        if v.e_estimated is not None:
-            ax.plot(*envelope(v.t_estimated, v.e_estimated * 1e6), color="tab:purple", lw=0.6, alpha=0.8,
-                    label="measured run, true error (Kalman estimate)")
-    ax.plot(*envelope(sig.t, -sig.y_true[:, 0] * 1e6), color="tab:blue", lw=0.8, label="predicted, true tool error")
+    if v is not None and v.e_truth is not None:
+        ax.plot(*env(v.t_measured[: v.e_truth.size], v.e_truth * 1e6), color="k", lw=0.5, alpha=0.7,
+                label="measured run, truth", zorder=2)
+    elif v is not None and v.e_estimated is not None:
+        ax.plot(*env(v.t_estimated, v.e_estimated * 1e6), color="tab:purple", lw=0.5, alpha=0.7,
+                label="measured run, true error (Kalman estimate)", zorder=2)
+    if p.mc is not None:
+        t_e, med, lo, hi = p.mc.envelope_band()
+        ax.fill_between(t_e, -hi, hi, color="tab:blue", alpha=0.25, lw=0, zorder=3,
+                        label=f"{p.mc.draws.total} draws: 5-95 % of the max |e_tau| per {1e3 * (t_e[1] - t_e[0]):.0f} ms")
+        ax.fill_between(t_e, -lo, lo, color="white", alpha=0.5, lw=0, zorder=3)
+        ax.plot(t_e, med, color="tab:blue", lw=0.9, zorder=4, label="median over the draws", gid="median+")
+        ax.plot(t_e, -med, color="tab:blue", lw=0.9, zorder=4, gid="median-")
+    else:
+        ax.plot(*env(sig.t, -sig.y_true[:, 0] * 1e6), color="tab:blue", lw=0.6, label="predicted, true tool error")
     if limit_um:
         for s in (-1, 1):
-            ax.axhline(s * limit_um, color="tab:red", ls="--", lw=0.8,
+            ax.axhline(s * limit_um, color="tab:red", ls="--", lw=0.9,
                        label=f"±{fmt_num(limit_um)} µm limit" if s > 0 else None, gid=f"limit{'+' if s > 0 else '-'}")
     ax.axvline(p.spec.settle_s, color="0.6", ls=":", lw=0.8)
     ax.set_ylabel("e_tau stabilized [µm]")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=7, ncol=2)
     ax = axes[2]
-    ax.plot(*envelope(sig.t, -sig.y_meas[:, 1] * 1e6), color="tab:cyan", lw=0.6, alpha=0.8, label="predicted, sensors")
-    ax.plot(*envelope(sig.t, -sig.y_true[:, 1] * 1e6), color="tab:blue", lw=0.8, label="predicted, true")
+    ax.plot(*env(sig.t, -sig.y_meas[:, 1] * 1e6), color="tab:cyan", lw=0.6, alpha=0.8, label="predicted, sensors")
+    ax.plot(*env(sig.t, -sig.y_true[:, 1] * 1e6), color="tab:blue", lw=0.8, label="predicted, true")
     ax.set_ylabel("e_phi stabilized [µrad]")
     ax.set_xlabel("t [s]")
     ax.legend(loc="upper right", fontsize=8)
     for a in axes:
         a.grid(True, alpha=0.3)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.06, hspace=0.12)  # fixed: no layout pass
     return fig
 
 
@@ -105,6 +133,7 @@ def spectra_figure(p: Prediction, v: Validation | None = None, title: str = ""):
     """Amplitude spectral densities of the tool error, unstabilized and stabilized."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(10, 4.8))
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.92, bottom=0.11)  # fixed: no layout pass
     fs = p.disturbance.fs_hz
     keep = p.signals.t >= p.spec.settle_s
     curves = [("unstabilized", -p.disturbance.d[keep, 0], "0.45"),
@@ -124,7 +153,6 @@ def spectra_figure(p: Prediction, v: Validation | None = None, title: str = ""):
     ax.set_title(title or "spectra of the tool error")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
     return fig
 
 
@@ -154,24 +182,6 @@ def bode_figure(model: Any, config: Any, title: str = ""):
     return fig
 
 
-def _draw_dof(dof: Any, rng: np.random.Generator):
-    """One random model of a DOF from its parameter standard deviations (NaN -> not varied)."""
-    import dataclasses
-
-    def jitter(obj: Any) -> Any:
-        changes = {}
-        for fld in dataclasses.fields(obj):
-            if fld.name.endswith("_std"):
-                continue
-            std = getattr(obj, fld.name + "_std", float("nan"))
-            val = getattr(obj, fld.name)
-            if isinstance(val, float) and math.isfinite(std) and std > 0:
-                changes[fld.name] = abs(val + std * rng.standard_normal())
-        return dataclasses.replace(obj, **changes)
-
-    return dataclasses.replace(dof, platform=jitter(dof.platform), robot_pairs=tuple(jitter(r) for r in dof.robot_pairs))
-
-
 def model_figure(model: Any, label: str = "", n_draws: int = 30, seed: int = 0):
     """Frequency responses of both DOF of the plant model with a ±1 sigma band from its uncertainty."""
     plt = _plt()
@@ -183,7 +193,7 @@ def model_figure(model: Any, label: str = "", n_draws: int = 30, seed: int = 0):
         draws = []
         for _ in range(n_draws):
             try:
-                draws.append(np.abs(_draw_dof(dof, rng).frequency_response(f)))
+                draws.append(np.abs(draw_dof(dof, rng.standard_normal(n_parameters(dof))).frequency_response(f)))
             except Exception:  # noqa: BLE001 - an invalid draw (e.g. zero crossing) is skipped
                 continue
         if draws:

@@ -1,7 +1,8 @@
 """Monte Carlo prediction: the predicted error as a distribution over sensor-noise and plant draws.
 
-``N`` sensor-noise draws x ``M`` plant draws (from the identified model's parameter standard
-deviations, :mod:`replay.uncertainty`) are replayed through the compiled loop, in parallel over
+``N`` sensor-noise draws x ``M`` model draws (the plant from the identified model's parameter standard
+deviations, :mod:`replay.uncertainty`, and the sensor-noise parameters from theirs,
+:meth:`replay.SensorModel.drawn`) are replayed through the compiled loop, in parallel over
 draws (threads; the kernels release the GIL). Draw ``i = m N + n`` uses noise stream ``n`` and plant
 stream ``m`` of the run (:mod:`replay.seeding`), so every draw depends only on the run's content,
 the user seed and its indices: the same numbers for any number of threads and any processing order.
@@ -54,7 +55,7 @@ METRICS: dict[str, tuple[str, str]] = {
     "t_max_e_tau_s": ("s", "time of max |e_tau|"),
 }
 
-N_ENVELOPE = 1000
+N_ENVELOPE = 200
 
 
 def default_workers() -> int:
@@ -209,6 +210,7 @@ def _finite_or_none(v: float) -> float | None:
 class _PlantCase:
     arrays: tuple  # closed_loop_kernel plant/controller arguments
     w: np.ndarray
+    sensor: SensorModel
 
 
 def _pad(arrs: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -272,7 +274,7 @@ def monte_carlo(
     sensor : SensorModel
     spec : Spec
     draws : Draws
-        ``plant`` is reduced to 1 when the model has no uncertainty.
+        ``plant`` is reduced to 1 when neither the model nor the sensor model has uncertainty.
     seed : int
         User seed (the streams also depend on ``disturbance.run_identity``).
     max_risk : float
@@ -286,7 +288,8 @@ def monte_carlo(
     if not (isinstance(max_risk, (int, float)) and 0.0 <= max_risk < 1.0):
         raise ReplayInputError(f"max_risk must be a probability in [0, 1); found {max_risk!r}")
     fs = float(disturbance.fs_hz)
-    if not has_uncertainty(model) and draws.plant > 1:
+    plant_unc, sensor_unc = has_uncertainty(model), bool(getattr(sensor, "uncertain", False))
+    if not (plant_unc or sensor_unc) and draws.plant > 1:
         draws = Draws(draws.total, 1)
     identity = disturbance.run_identity
     n = disturbance.w.shape[0]
@@ -294,17 +297,22 @@ def monte_carlo(
     i0 = int(math.ceil(spec.settle_s * fs - 1e-9))
     if n - i0 < 2:
         raise ReplayInputError(f"the run ({n * dt:.3f} s) is shorter than settle_s = {spec.settle_s} s")
-    # plant cases: the model itself, or M draws of it
-    models = [model] if draws.plant == 1 else [draw_plant(model, stream_rng(identity, seed, "plant", m))
-                                               for m in range(draws.plant)]
+    # model cases: the model itself, or M draws of the plant and of the sensor-noise parameters
+    models, sensors = [model], [sensor]
+    if draws.plant > 1:
+        models, sensors = [], []
+        for m in range(draws.plant):
+            rng = stream_rng(identity, seed, "plant", m)
+            models.append(draw_plant(model, rng) if plant_unc else model)
+            sensors.append(sensor.drawn(rng) if sensor_unc else sensor)
     lps = [plant if (mdl is model and plant is not None) else loop_plant(mdl, fs) for mdl in models]
     n_p = max(lp.kernel_arrays[0].shape[1] for lp in lps)
     cases = []
-    for mdl, lp in zip(models, lps):
+    for mdl, lp, sen in zip(models, lps, sensors):
         args = _kernel_arrays(lp, matrices)
         args = (*_pad(args[:3], n_p), *args[3:])
         w = disturbance.w if mdl is model else _drawn_w(disturbance, model, mdl, fs)
-        cases.append(_PlantCase(args, np.ascontiguousarray(w, dtype=float)))
+        cases.append(_PlantCase(args, np.ascontiguousarray(w, dtype=float), sen))
     kernel = closed_loop_kernel(n_p, cases[0].arrays[3].shape[1])
     sp = np.zeros((0, 2)) if setpoint is None else np.ascontiguousarray(np.asarray(setpoint, dtype=float))
     lim_tau, lim_phi, lim_f = _limits(spec)
@@ -322,9 +330,10 @@ def monte_carlo(
         y_true, y_meas, force, p_th, sat, scratch = bufs
         m, k = divmod(i, draws.noise)
         case = cases[m]
-        nd = sensor.draw(n, stream_rng(identity, seed, "noise", k), fs)
+        sen = case.sensor
+        nd = sen.draw(n, stream_rng(identity, seed, "noise", k), fs)
         kernel(*case.arrays, case.w, nd.white, float(nd.white_gain), nd.slow, float(nd.slow_b), float(nd.slow_gain),
-               nd.slow_c0, sp, float(sensor.quantization_m), int(sensor.delay_samples), y_true, y_meas, force, p_th, sat)
+               nd.slow_c0, sp, float(sen.quantization_m), int(sen.delay_samples), y_true, y_meas, force, p_th, sat)
         draw_metrics_kernel(y_true, y_meas, force, p_th, sat, sp, i0, lim_tau, lim_phi, lim_f, env[i], scratch, out[i])
 
     n_workers = max(1, min(int(workers or default_workers()), D))

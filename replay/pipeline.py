@@ -199,8 +199,12 @@ def run_pipeline(
     stab_by_key = {pair_key(s): s for s in groups["stabilized"]}
     runs: list[RunResult] = []
     ref_dist: dict[str, Any] = {}
+    # the sensor noise of a reference run: its own stillness and the open-loop identification runs the
+    # model came from (the same rig), never the other reference runs, so that a run's numbers do not
+    # depend on which other runs are given
+    noise_logs = [(nl.name, nl.log) for nl in ident]
     for ref in groups["reference"]:
-        ref_dist[ref.name] = disturbance_from_log(ref.log, model, source=ref.name, progress=say)
+        ref_dist[ref.name] = disturbance_from_log(ref.log, model, source=ref.name, progress=say, noise_logs=noise_logs)
     ref_by_key = {pair_key(r): r for r in groups["reference"]}
     stab_dist: dict[str, Any] = {}
     for stab in groups["stabilized"]:

@@ -18,7 +18,7 @@ from typing import Any, Callable, Sequence
 from esu.core.dofs import DOFS
 from replay.errors import ReplayError
 from replay.metrics import fmt_num
-from replay.figures import bode_figure, error_time_figure, model_figure, spectra_figure
+from replay.figures import bode_figure, error_time_figure, headline, model_figure, spectra_figure
 from replay.predict import Prediction
 from replay.validation import Validation
 
@@ -172,6 +172,7 @@ th{background:#eee} td:first-child{text-align:left}
 td.pass{background:#d6f5d6;font-weight:bold} td.fail{background:#f7d0d0;font-weight:bold}
 img{max-width:100%;border:1px solid #ddd;margin:0.5em 0}
 .note{color:#555;font-size:13px}
+ul.headline li{font-weight:bold;margin:0.3em 0} li.pass{color:#1a7f1a} li.fail{color:#b00000}
 """
 
 
@@ -215,6 +216,9 @@ def write_report(
     for n in notes:
         parts.append(f"<p class='note'>{e(n)}</p>")
     parts.append("<h2>Verdict</h2>")
+    parts.append("<ul class='headline'>" + "".join(
+        f"<li class='{'pass' if r.prediction.verdict.passed else 'fail'}'>{e(r.name)}: {e(headline(r.prediction))}</li>"
+        for r in runs) + "</ul>")
     parts.append(_table([h for _, h, _ in VERDICT_COLUMNS], verdict_rows(runs), "verdict"))
     fails = [(r.name, c) for r in runs for c in r.prediction.verdict.failed]
     if fails:

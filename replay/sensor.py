@@ -19,7 +19,7 @@ from __future__ import annotations
 import functools
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -35,6 +35,7 @@ __all__ = ["SENSOR_SCHEMA_VERSION", "NoiseDraw", "SensorModel", "ar_fit", "estim
            "fit_slow_component"]
 
 SENSOR_SCHEMA_VERSION = "1.0"
+_NAN = float("nan")
 
 _SENSOR_M = Field("number", required=False, unit="m", lo=SENSOR_M_RANGE[0], hi=SENSOR_M_RANGE[1])
 #: The keys of a sensor-model file (``sensor_model.json`` of ``esu replay --report``).
@@ -45,7 +46,11 @@ SENSOR_SCHEMA = Schema(
             "delay_samples": Field("integer", required=False, lo=0, hi=MAX_DELAY_SAMPLES),
             "source": Field("string", required=False),
             "coloured_std_m": _SENSOR_M,
-            "coloured_corner_hz": Field("number", required=False, unit="Hz", lo=0.0, hi=F_HZ_RANGE[1])},
+            "coloured_corner_hz": Field("number", required=False, unit="Hz", lo=0.0, hi=F_HZ_RANGE[1]),
+            # standard deviations of the estimates (null: not estimated)
+            "noise_std_m_std": Field("number", required=False, unit="m", lo=0.0, nullable=True),
+            "coloured_std_m_std": Field("number", required=False, unit="m", lo=0.0, nullable=True),
+            "coloured_corner_hz_std": Field("number", required=False, unit="Hz", lo=0.0, nullable=True)},
     kind="esu.SensorModel",
     version=SENSOR_SCHEMA_VERSION,
 )
@@ -122,6 +127,11 @@ class SensorModel:
         Sensor delay in whole controller samples (>= 0).
     source : str
         Where the numbers came from (``"default"``, ``"quiet segment"``, ``"innovations"``, ...).
+    coloured_std_m, coloured_corner_hz : float
+        Standard deviation [m] and corner [Hz] of the slow first-order part.
+    noise_std_m_std, coloured_std_m_std, coloured_corner_hz_std : float
+        Standard deviations of the three estimates (NaN: not estimated); the Monte Carlo's model draws
+        draw the parameters from them (:meth:`drawn`).
     """
 
     noise_std_m: float = 10e-6
@@ -131,8 +141,17 @@ class SensorModel:
     source: str = "default"
     coloured_std_m: float = 0.0
     coloured_corner_hz: float = 0.0
+    noise_std_m_std: float = _NAN
+    coloured_std_m_std: float = _NAN
+    coloured_corner_hz_std: float = _NAN
 
     def __post_init__(self) -> None:
+        for name in ("noise_std_m_std", "coloured_std_m_std", "coloured_corner_hz_std"):
+            v = getattr(self, name)
+            v = _NAN if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)
+            object.__setattr__(self, name, v)  # one NaN object: models compare equal after a JSON round trip
+            if not (math.isnan(v) or (math.isfinite(v) and v >= 0)):
+                raise ReplayInputError(f"{name} must be a standard deviation >= 0 or NaN; found {v!r}")
         if not (math.isfinite(self.coloured_std_m) and self.coloured_std_m >= 0):
             raise ReplayInputError(f"coloured_std_m must be a finite std >= 0 in m; found {self.coloured_std_m!r}")
         if not (math.isfinite(self.coloured_corner_hz) and self.coloured_corner_hz >= 0):
@@ -213,9 +232,29 @@ class SensorModel:
         return math.hypot(self.noise_std_m, self.coloured_std_m)
 
     # -- JSON ---------------------------------------------------------------------------
+    @property
+    def uncertain(self) -> bool:
+        """True when a parameter of the slow part or the white level carries a finite std > 0."""
+        return any(math.isfinite(v) and v > 0 for v in (self.noise_std_m_std, self.coloured_std_m_std,
+                                                         self.coloured_corner_hz_std))
+
+    def drawn(self, rng: np.random.Generator) -> "SensorModel":
+        """A draw of the noise parameters from their standard deviations (log-normal, independent; a
+        parameter without std is kept)."""
+        z = rng.standard_normal(3)
+        out = {}
+        for zi, name in zip(z, ("noise_std_m", "coloured_std_m", "coloured_corner_hz")):
+            v, sd = getattr(self, name), getattr(self, name + "_std")
+            if v > 0 and math.isfinite(sd) and sd > 0:
+                s_log = math.sqrt(math.log1p((sd / v) ** 2))
+                out[name] = v * math.exp(s_log * float(zi) - 0.5 * s_log * s_log)
+        return replace(self, **out) if out else self
+
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["noise_ar"] = list(self.noise_ar)
+        for k in ("noise_std_m_std", "coloured_std_m_std", "coloured_corner_hz_std"):
+            d[k] = None if not math.isfinite(d[k]) else d[k]
         return {"schema": "esu.SensorModel", "schema_version": SENSOR_SCHEMA_VERSION, **d}
 
     def to_json(self) -> str:
@@ -333,50 +372,3 @@ def fit_slow_component(x: np.ndarray, fs_hz: float, max_lag_s: float = 0.1) -> t
         return 0.0, 0.0
     var_c = min(math.exp(intercept), float(np.mean(x**2)))
     return math.sqrt(var_c), -math.log(b) * fs_hz / (2 * math.pi)
-
-
-def fit_slow_component_psd(
-    x: np.ndarray,
-    fs_hz: float,
-    white_std_m: float,
-    exclude_hz: tuple[tuple[float, float], ...] = (),
-    f_max_hz: float = 150.0,
-) -> tuple[float, float]:
-    """Slow first-order noise part from a quiet record by a fit of its spectrum: ``(std [m], corner [Hz])``.
-
-    The Welch PSD ``P(f)`` (mean over the sensors) is fitted in log scale by
-    ``S_w + s_c^2 g(f; f_c)`` with the white level ``S_w = 2 sigma_w^2 / fs`` known (from the
-    innovations) and ``g = 2 (1 - b^2) / fs / |1 - b e^{-j w T}|^2``, ``b = exp(-2 pi f_c / fs)``,
-    the one-sided PSD of a unit-variance first-order process; grid search over ``(f_c, s_c)``.
-    Bins in ``exclude_hz`` (e.g. the robot's modes, which ring even while it stands still) and
-    above ``f_max_hz`` are left out. Returns ``(0, 0)`` when no slow part above the white level fits.
-    """
-    import scipy.signal as sig
-
-    x = np.asarray(x, dtype=float)
-    x = x[:, None] if x.ndim == 1 else x
-    n = x.shape[0]
-    if n < 400:
-        raise ReplayDataError(f"a quiet record of at least 400 samples expected; found {n}")
-    f, p = sig.welch(x - x.mean(axis=0), fs=fs_hz, nperseg=n // 2, axis=0)
-    p = p.mean(axis=1)
-    sel = (f > 0) & (f <= f_max_hz)
-    for lo, hi in exclude_hz:
-        sel &= ~((f >= lo) & (f <= hi))
-    if sel.sum() < 6:
-        return 0.0, 0.0
-    f, p = f[sel], p[sel]
-    s_w = 2.0 * white_std_m**2 / fs_hz
-    z = np.exp(-2j * math.pi * f / fs_hz)
-    corners = np.logspace(math.log10(0.3), math.log10(50.0), 80)
-    total = float(np.mean(x**2))
-    stds = np.sqrt(total) * np.logspace(-2.5, 0.0, 80)
-    best = (float(np.sum(np.log(s_w / p) ** 2)), 0.0, 0.0)  # no slow part
-    for fc in corners:
-        b = math.exp(-2 * math.pi * fc / fs_hz)
-        g = 2.0 * (1 - b * b) / fs_hz / np.abs(1 - b * z) ** 2
-        cost = np.sum(np.log((s_w + np.outer(stds**2, g)) / p) ** 2, axis=1)
-        i = int(np.argmin(cost))
-        if cost[i] < best[0]:
-            best = (float(cost[i]), float(stds[i]), float(fc))
-    return best[1], best[2]

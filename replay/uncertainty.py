@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["has_uncertainty", "draw_plant", "draw_dof"]
+__all__ = ["has_uncertainty", "draw_plant", "draw_dof", "n_parameters"]
 
 _PLATFORM = ("f_hz", "zeta", "gain")
 _PAIR = ("pole_f_hz", "pole_zeta", "zero_f_hz", "zero_zeta")

@@ -164,15 +164,27 @@ def test_sensor_model_json_round_trip():
         SensorModel.from_dict({"schema_version": "2.0"})
 
 
-def test_slow_noise_spectral_fit_ignores_excluded_robot_mode():
-    from replay.sensor import fit_slow_component_psd
+def test_noise_fit_recovers_white_and_slow_part_within_its_sigma_despite_a_ringing_robot_mode():
+    """Whittle fit (replay.noise_model) of 24 synthetic quiet records of 1 s (white 2 µm + slow 1.5 µm at
+    5 Hz + a 14 Hz robot ringing inside the left-out band): each parameter within 2 sigma of the truth
+    in >= 80 % of the records (95 % expected for a calibrated sigma), within 3 sigma in >= 90 %."""
+    from replay.noise_model import NoiseRecord, _keep, _periodogram, fit_noise
 
-    rng = np.random.default_rng(11)
     s = SensorModel(noise_std_m=2.0e-6, coloured_std_m=1.5e-6, coloured_corner_hz=5.0)
-    n = 20_000  # 4 s quiet record
+    n = 5000
     t = np.arange(n) / FS
-    ring = 1.0e-6 * np.sin(2 * math.pi * 14.0 * t)  # the robot's mode ringing while it stands still
-    x = s.noise(n, rng, FS) + ring[:, None]
-    std_c, f_c = fit_slow_component_psd(x, FS, 2.0e-6, ((10.5, 17.5),))
-    assert abs(std_c / 1.5e-6 - 1) < 0.15 and abs(f_c / 5.0 - 1) < 0.3
-    assert fit_slow_component_psd(SensorModel(noise_std_m=2e-6).noise(n, rng), FS, 2e-6) == (0.0, 0.0)
+    truth = np.array([2.0e-6, 1.5e-6, 5.0])
+    z = []
+    for seed in range(24):
+        rng = np.random.default_rng(100 + seed)
+        x = s.noise(n, rng, FS) + 1.0e-6 * np.sin(2 * math.pi * 14.0 * t + seed)[:, None]
+        f, I = _periodogram(x, FS)
+        k = _keep(f, ((7.0, 35.0),), FS / 2)
+        fit = fit_noise([NoiseRecord(f[k], I[k], 1.0, "quiet")], FS)
+        est = np.array([fit.white_std_m, fit.coloured_std_m, fit.corner_hz])
+        sd = np.array([fit.white_std_m_std, fit.coloured_std_m_std, fit.corner_hz_std])
+        z.append((est - truth) / sd)
+    z = np.abs(np.array(z))
+    assert np.all(np.mean(z <= 2, axis=0) >= 0.8), np.mean(z <= 2, axis=0)
+    assert np.all(np.mean(z <= 3, axis=0) >= 0.9), np.mean(z <= 3, axis=0)
+

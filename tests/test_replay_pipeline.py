@@ -94,7 +94,7 @@ def test_same_run_gives_bit_identical_numbers_in_replay_and_validate_in_any_orde
                                                                                  capsys):
     """The draws derive from each run's content and the seed: validate on the files in another order
     and together with another pair (what esu demo does), and esu replay on the one run with the same
-    model and controller, give the same numbers to the last bit."""
+    model, controller and noise logs (the identification run), give the same numbers to the last bit."""
     import datasets
     from logging_io import read_log
     from replay.pipeline import NamedLog, identify_model
@@ -118,7 +118,7 @@ def test_same_run_gives_bit_identical_numbers_in_replay_and_validate_in_any_orde
     (tmp_path / "ctrl.json").write_text(json.dumps(stab.config["controller"]))
     ref = str(sim_logs["horizontal_1mps_reference"])
     rc = main(["replay", ref, "--model", str(tmp_path / "model.json"), "--controller", str(tmp_path / "ctrl.json"),
-               "--json"])
+               "--noise-from", str(ident), "--json"])  # the sensor-noise fit uses the identification run too
     single = json.loads(capsys.readouterr().out)
     assert rc == 0
     row = next(r for r in rows_a if r["run"] == f"{ref} -> measured controller")

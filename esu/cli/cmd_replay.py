@@ -22,6 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sensor", help="sensor model JSON (replay.SensorModel, e.g. the sensor_model.json of an "
                         "earlier --report on a reference run); default: estimated from LOG")
     parser.add_argument("--sensor-delay-samples", type=int, help="sensor delay in samples (default: 0)")
+    parser.add_argument("--noise-from", nargs="+", default=[], metavar="LOG",
+                        help="more logs of the same rig for the sensor-noise fit (open-loop identification runs: their "
+                        "off-harmonic bins; what esu validate uses)")
     add_verdict_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
@@ -48,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     progress(f"reading {args.log}")
     log = read_log(args.log)
     given = load_sensor(args.sensor) if args.sensor else None
-    dist = disturbance_from_log(log, model, source=str(args.log), sensor=given, progress=progress)
+    noise_logs = [(str(p), read_log(p)) for p in args.noise_from]
+    dist = disturbance_from_log(log, model, source=str(args.log), sensor=given, progress=progress,
+                                noise_logs=noise_logs)
     sensor = dist.sensor
     if args.sensor_delay_samples is not None:
         sensor = dataclasses.replace(sensor, delay_samples=args.sensor_delay_samples)
@@ -59,8 +64,9 @@ def run(args: argparse.Namespace) -> int:
         progress(f"reading {args.measured}")
         val = validate_prediction(pred, read_log(args.measured), name=str(args.measured))
     result = RunResult(str(args.log), pred, val)
-    record = input_record({"log": args.log, "model": args.model, "controller": args.controller,
-                           "measured": args.measured, "sensor": args.sensor, "spec": args.spec})
+    roles = {"log": args.log, "model": args.model, "controller": args.controller, "measured": args.measured,
+             "sensor": args.sensor, "spec": args.spec}
+    record = input_record(list(roles.items()) + [("noise", p) for p in args.noise_from])
     if args.report:
         path = write_report(args.report, [result], model, config, model_label=str(args.model), progress=progress)
         (path.parent / "sensor_model.json").write_text(sensor.to_json(), encoding="utf-8")
