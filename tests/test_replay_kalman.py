@@ -158,7 +158,7 @@ def test_sensor_model_json_round_trip():
     s = SensorModel(noise_std_m=2e-6, noise_ar=(0.3,), quantization_m=1e-7, delay_samples=1, source="x",
                     coloured_std_m=1e-6, coloured_corner_hz=4.0)
     assert SensorModel.from_json(s.to_json()) == s
-    with pytest.raises(ReplayInputError, match=r"sensor model: sigma: expected only the keys .*found unknown key"):
+    with pytest.raises(ReplayInputError, match=r"found unknown key\(s\) \[.sigma.\]"):
         SensorModel.from_dict({"schema_version": "1.0", "sigma": 1.0})
     with pytest.raises(ReplayInputError, match="schema_version"):
         SensorModel.from_dict({"schema_version": "2.0"})
