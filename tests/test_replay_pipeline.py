@@ -165,11 +165,15 @@ def test_cli_errors_are_one_clear_line(tmp_path, capsys, sim_logs):
 
 @pytest.mark.parametrize("pair", ["horizontal_003mps", "horizontal_1mps", "push"])
 def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
-    """Truth plant of the run + the controller that ran: |pred - truth| <= max(20 %, 3 µm) for max |e_tau|;
-    the sensed RMS of e_tau (noise floor included) within 15 % of the measured run's.
+    """Truth plant of the run + the controller that ran, sensor noise fitted to the run's stillness and
+    the identification run at pose b (as esu validate does), 10 x 5 draws:
 
-    0.03 m/s is the tight case (+14 % sensed RMS with seed 0): its quiet interval is short
-    (0.05-0.43 s) and the slow sensor-noise corner comes out at 7.6 Hz instead of the simulator's 5 Hz.
+    * reference path: the truth's max |e_tau| lies inside the predicted 5-95 % band, and the median is
+      within max(20 %, 3 µm) of it;
+    * stabilized path (Kalman reconstruction of the measured run): median within max(20 %, 3 µm);
+    * the sensed RMS of e_tau (noise floor included) within 15 % of the measured run's (0.03 m/s: +2.8 %).
+
+    Measured: bands 6.25-8.50 vs 8.30 µm (0.03 m/s), 5.86-9.07 vs 6.10 (1 m/s), 6.59-8.18 vs 7.48 (push).
     """
     import datasets
     from controller.config import ControllerConfig
@@ -180,17 +184,23 @@ def test_every_shipped_pair_is_predicted_within_tolerance_of_truth(pair):
 
     # the datasets ship with the repository: a load failure is a defect, never a skip
     ref, stab = datasets.load(f"{pair}_reference"), datasets.load(f"{pair}_stabilized")
+    ident = datasets.load("ident_open_pose_b")
     model = PlantModel.from_dict(stab.truth["plant_model"])
-    dist = disturbance_from_log(ref, model, source=pair)
-    p = predict(dist, model, ControllerConfig.from_dict(stab.config["controller"]))
+    cfg = ControllerConfig.from_dict(stab.config["controller"])
+    dist = disturbance_from_log(ref, model, source=pair, noise_logs=[("ident_open_pose_b", ident)])
+    assert dist.sensor.coloured_corner_hz_std > 0 and "Whittle" in dist.sensor.source
+    p = predict(dist, model, cfg)
     est = disturbance_from_log(stab, model, sensor=dist.sensor, source=pair)  # Kalman over the measured run
     v = validate_prediction(p, stab, name=pair, measured_estimate=est)
     assert v.truth is not None
+    assert v.truth_in_band, (v.predicted_band, v.truth.max_abs)
     assert abs(v.deviation_um) <= tolerance_um(v.truth.max_abs), (p.stats["tau_true"].max_abs, v.truth.max_abs)
     # what a rig without truth can compare with: the smoother's estimate of the run's true error
     # (it cannot see the tool following slow sensor noise, so its RMS runs up to ~25 % low)
     assert abs(v.estimated.max_abs - v.truth.max_abs) <= tolerance_um(v.truth.max_abs)
     assert abs(v.predicted_sensed.rms / v.measured_sensed.rms - 1) < 0.15
+    v2 = validate_prediction(predict(est, model, cfg), stab, name=pair)
+    assert abs(v2.deviation_um) <= tolerance_um(v2.truth.max_abs), (v2.predicted_band, v2.truth.max_abs)
 
 
 def test_a_log_with_dropped_samples_is_refused_with_the_place(sim_logs):
