@@ -48,7 +48,8 @@ class Finding:
     ----------
     kind : str
         ``"salvage"``, ``"drops"``, ``"counter"``, ``"time_order"``, ``"duplicate_time"``,
-        ``"time_gap"``, ``"non_finite"``, ``"range"``, ``"jitter"``, ``"mode"``.
+        ``"time_gap"``, ``"non_finite"``, ``"range"``, ``"jitter"``, ``"mode"``, ``"recorder"`` (the
+        counts ``esu record`` stored in ``esu.recorder``).
     topic : str
         Channel it concerns ("" for the whole file).
     severity : str

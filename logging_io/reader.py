@@ -44,6 +44,7 @@ from logging_io.errors import (
     LogSizeError,
 )
 from logging_io.log import ChannelInfo, Log
+from logging_io.recorder_checks import recorder_findings
 from logging_io.metadata import CONFIG_RECORD, TRUTH_RECORD, check_schema_version, decode_record, parse_config
 from logging_io.pipeline import MIN_CHUNKS_FOR_THREADS, ChunkPrefetcher, default_workers
 from logging_io.scatter import COMPILED_MIN_ROWS
@@ -466,7 +467,7 @@ def read_log(
     ends = [int(df["log_time_ns"].max()) for df in frames.values() if len(df)]
     fs_hz = rig.fs_hz if rig is not None else None
     findings = _loss_findings(path, losses, plan, t0, salvage, max(ends) if ends else None, fs_hz)
-    checks = run_checks(frames, config, extra=tuple(findings))
+    checks = run_checks(frames, config, extra=tuple(findings) + recorder_findings(metadata))
     return Log(path=str(path), topics=frames, config=config, truth=truth, metadata=metadata,
                checks=checks, channels=infos, start_time_ns=t0, rig=rig, damaged_metadata=tuple(damaged_metadata))
 

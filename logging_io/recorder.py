@@ -31,6 +31,7 @@ from esu.errors import EsuIOError
 from logging_io.clock import fit_clock
 from logging_io.errors import LogError
 from logging_io.modes import Mode
+from logging_io.recorder_checks import RECORDER_RECORD
 from logging_io.packet import (
     KIND_ROBOT,
     KIND_STABILIZER,
@@ -44,8 +45,6 @@ from logging_io.sequence import SequenceTracker
 
 __all__ = ["RECORDER_RECORD", "Recorder", "RecorderStatus", "RecorderResult", "RecorderDiskFullError"]
 
-#: Metadata record the recorder writes when it closes the file: its counts and clock estimates.
-RECORDER_RECORD = "esu.recorder"
 _DISK_FULL = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC)}
 _NAMES = {KIND_STABILIZER: "stabilizer", KIND_ROBOT: "robot"}
 #: Wrong-version datagrams accepted before the first valid one, then the recording is refused.

@@ -195,6 +195,9 @@ def test_injected_loss_reorder_duplication_and_garbage_are_counted_exactly(tmp_p
     assert len(log.stabilizer) == keep.sum()
     drops = [f for f in log.checks.findings if "dropped" in f.message]
     assert drops and f"{10 * len(faults.drop)} samples dropped" in drops[0].message
+    rec_f = {(f.severity, f.count) for f in log.checks.of_kind("recorder")}  # the recorder's counts, in the checks
+    assert rec_f == {("error", len(faults.drop)), ("info", len(faults.swap)), ("info", len(faults.duplicate)),
+                     ("warning", sent.malformed)}
 
 
 def test_a_wrong_layout_version_is_an_error(tmp_path):
