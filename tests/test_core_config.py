@@ -167,7 +167,9 @@ def test_check_document(doc, message):
         return
     with pytest.raises(E) as exc:
         check_document(doc, DOC, "thing", E, "Do X")
-    assert message in str(exc.value) and str(exc.value).endswith(". Do X"), str(exc.value)
+    other_kind = "another kind" in message
+    assert message in str(exc.value) and str(exc.value).endswith("is expected" if other_kind else ". Do X"), \
+        str(exc.value)
 
 
 def test_strict_reading(tmp_path):

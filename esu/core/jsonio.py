@@ -266,9 +266,10 @@ def _check_object(d: Mapping[str, Any], schema: Schema, path: str, what: str, er
                   hint: str) -> None:
     if schema.kind is not None and "schema" in d and d["schema"] != schema.kind:
         found = d["schema"]
+        other = isinstance(found, str) and found.startswith("esu.")
         _fail(error, what, _join(path, "schema"), f"{schema.kind!r} (a {what} file)",
-              f"{_short(found)}" + (" - this is another kind of file; pass it where that kind is expected"
-                                    if isinstance(found, str) and found.startswith("esu.") else ""), hint)
+              _short(found) + (" - this is another kind of file; pass it where that kind is expected" if other else ""),
+              "" if other else hint)  # "re-create it" would mislead when the file is of another kind
     if schema.version is not None and (schema.version_required or "schema_version" in d):
         check_major_version(d, schema.version, f"{what}: {path}" if path else what, error, hint)
     if not schema.open:
