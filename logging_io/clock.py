@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["ClockFit", "fit_clock"]
+__all__ = ["ClockFit", "fit_clock", "ClockEnvelope"]
 
 
 @dataclass(frozen=True)
@@ -38,16 +38,18 @@ class ClockFit:
         return s + np.rint(self.offset_ns + self.drift * (s - self.source0_ns)).astype(np.int64)
 
 
-def fit_clock(source_ns: np.ndarray, host_ns: np.ndarray, window_s: float = 1.0) -> ClockFit | None:
+def fit_clock(source_ns: np.ndarray, host_ns: np.ndarray, window_s: float = 1.0,
+              source0_ns: int | None = None) -> ClockFit | None:
     """Fit offset and drift from pairs (source stamp, host receive time) [ns]; ``None`` with < 2 pairs.
 
-    With fewer than 3 windows the drift is not estimated (0) and the offset is the smallest ``h - s``.
+    Windows of ``window_s`` count from ``source0_ns`` (default: the smallest stamp). With fewer
+    than 3 windows the drift is not estimated (0) and the offset is the smallest ``h - s``.
     """
     s = np.asarray(source_ns, dtype=np.int64)
     h = np.asarray(host_ns, dtype=np.int64)
     if s.size < 2:
         return None
-    s0 = int(s.min())
+    s0 = int(s.min()) if source0_ns is None else int(source0_ns)
     rel = (s - s0).astype(np.float64)
     d = (h - s).astype(np.float64)  # h - s = o + r (s - s0) + l
     win = np.floor(rel / (window_s * 1e9)).astype(np.int64)
@@ -63,3 +65,35 @@ def fit_clock(source_ns: np.ndarray, host_ns: np.ndarray, window_s: float = 1.0)
     lat = d - (offset + drift * rel)
     return ClockFit(s0, float(offset), float(drift), float(np.sqrt(np.mean(resid**2))), int(pick.size),
                     float(lat.min()))
+
+
+class ClockEnvelope:
+    """The pairs :func:`fit_clock` uses, kept as they come: per window the pair with the smallest
+    ``h - s`` (memory grows with the windows, not with the datagrams)."""
+
+    def __init__(self, window_s: float = 1.0) -> None:
+        self.window_s = window_s
+        self._window_ns = int(window_s * 1e9)
+        self.source0_ns: int | None = None
+        self._best: dict[int, tuple[int, int, int]] = {}
+        self.pairs = 0
+
+    def add(self, source_ns: int, host_ns: int) -> None:
+        """One pair (source stamp, host receive time) [ns]."""
+        if self.source0_ns is None:
+            self.source0_ns = source_ns
+        w = (source_ns - self.source0_ns) // self._window_ns
+        d = host_ns - source_ns
+        if w not in self._best or d < self._best[w][0]:
+            self._best[w] = (d, source_ns, host_ns)
+        self.pairs += 1
+
+    def fit(self) -> ClockFit | None:
+        """:func:`fit_clock` on the kept pairs (the same fit as on all pairs, windows from the first stamp)."""
+        if len(self._best) < 1 or self.pairs < 2:
+            return None
+        arr = np.array([(sv, hv) for _d, sv, hv in self._best.values()], dtype=np.int64)
+        if arr.shape[0] < 2:  # one window: the offset is its smallest h - s, no drift
+            d, sv, _hv = next(iter(self._best.values()))
+            return ClockFit(int(sv), float(d), 0.0, 0.0, 1, 0.0)
+        return fit_clock(arr[:, 0], arr[:, 1], self.window_s, source0_ns=self.source0_ns)

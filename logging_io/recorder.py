@@ -28,7 +28,7 @@ import numpy as np
 
 from esu.core.rigconfig import DEFAULT_FS_HZ
 from esu.errors import EsuIOError
-from logging_io.clock import fit_clock
+from logging_io.clock import ClockEnvelope
 from logging_io.errors import LogError
 from logging_io.modes import Mode
 from logging_io.recorder_checks import RECORDER_RECORD
@@ -41,6 +41,7 @@ from logging_io.packet import (
     decode,
     samples_to_frame,
 )
+from logging_io.rtde_source import RobotClockMap
 from logging_io.sequence import SequenceTracker
 
 __all__ = ["RECORDER_RECORD", "Recorder", "RecorderStatus", "RecorderResult", "RecorderDiskFullError"]
@@ -123,6 +124,10 @@ class Recorder:
         Called with a :class:`RecorderStatus` about every ``status_interval_s``.
     on_ready : callable, optional
         Called with the bound ``(host, port)`` once the socket listens.
+    robot_source : RtdeSource, optional
+        Robot states over RTDE (:class:`~logging_io.rtde_source.RtdeSource`), mapped onto the
+        target's clock (:class:`~logging_io.rtde_source.RobotClockMap`) and written to
+        ``/robot/state``; use it instead of kind-2 datagrams, not with them.
     """
 
     def __init__(
@@ -141,6 +146,7 @@ class Recorder:
         status_interval_s: float = 0.5,
         on_status: Callable[[RecorderStatus], None] | None = None,
         on_ready: Callable[[tuple[str, int]], None] | None = None,
+        robot_source: Any = None,
     ) -> None:
         self.path = Path(path)
         self.host, self.port = host, port
@@ -150,6 +156,7 @@ class Recorder:
         self.queue_size, self.flush_interval_s = queue_size, flush_interval_s
         self.window, self.status_interval_s = window, status_interval_s
         self.on_status, self.on_ready = on_status, on_ready
+        self.robot_source = robot_source
         self._stop = threading.Event()
         self._stopped_by = ""
 
@@ -199,11 +206,16 @@ class Recorder:
         counts = {"overflows": 0}
         receiver = threading.Thread(target=self._receive, args=(sock, q, counts), name="esu-record-rx", daemon=True)
         receiver.start()
+        robot_map = RobotClockMap()
+        robot_held: list[tuple[float, list[float], list[float], int]] = []
+        robot_clock = ClockEnvelope()
+        if self.robot_source is not None:
+            self.robot_source.start()
         if self.on_ready:
             self.on_ready(sock.getsockname()[:2])
         trackers = {k: SequenceTracker(self.window) for k in _NAMES}
         pending: dict[int, list[np.ndarray]] = {k: [] for k in _NAMES}
-        clock_pairs: dict[int, list[tuple[int, int]]] = {k: [] for k in _NAMES}
+        clocks = {k: ClockEnvelope() for k in _NAMES}
         writer: LogWriter | None = None
         written = {k: 0 for k in _NAMES}
         t_start = time.monotonic()
@@ -230,6 +242,26 @@ class Recorder:
                 (writer.write_stabilizer if k == KIND_STABILIZER else writer.write_robot_state)(
                     samples_to_frame(k, samples))
                 written[k] += samples.shape[0]
+            if self.robot_source is not None:
+                robot_held.extend(self.robot_source.drain())
+                if robot_held and writer is not None:
+                    ctrl = np.rint(np.array([r[0] for r in robot_held]) * 1e9).astype(np.int64)
+                    host = np.array([r[3] for r in robot_held], dtype=np.int64)
+                    log_ns = robot_map.map(ctrl, host)
+                    if log_ns is not None:
+                        # states from before the target's first sample are not part of the run (counted)
+                        keep = log_ns >= int(writer.config["start_time_ns"])
+                        robot_map.before_start += int(np.sum(~keep))
+                        if keep.any():
+                            writer.write_robot_state({
+                                "log_time_ns": log_ns[keep],
+                                "controller_time": np.array([r[0] for r in robot_held])[keep],
+                                "q": np.array([r[1] for r in robot_held], dtype=np.float64)[keep],
+                                "tcp_pose": np.array([r[2] for r in robot_held], dtype=np.float64)[keep]})
+                        written[KIND_ROBOT] += int(keep.sum())
+                        for c_ns, h_ns in zip(ctrl.tolist(), host.tolist()):
+                            robot_clock.add(c_ns, h_ns)
+                        robot_held.clear()
             if writer is not None:
                 writer.flush()
 
@@ -259,7 +291,9 @@ class Recorder:
                         if len(result.malformed_examples) < 5:
                             result.malformed_examples.append(str(exc))
                         continue
-                    clock_pairs[dg.kind].append((int(dg.samples["stamp_ns"][-1]), t_rx))
+                    clocks[dg.kind].add(int(dg.samples["stamp_ns"][-1]), t_rx)
+                    if dg.kind == KIND_STABILIZER:
+                        robot_map.see_target(int(dg.samples["stamp_ns"][-1]), t_rx)
                     for _t, samples in trackers[dg.kind].push(dg.sequence, (t_rx, dg.samples)):
                         pending[dg.kind].append(samples)
                 now = time.monotonic()
@@ -286,6 +320,8 @@ class Recorder:
             self._stop.set()
         finally:
             self._stop.set()
+            if self.robot_source is not None:
+                self.robot_source.stop()
             receiver.join(timeout=1.0)
             sock.close()
             result.queue_overflows = counts["overflows"]
@@ -293,12 +329,19 @@ class Recorder:
             result.duration_s = time.monotonic() - t_start
             result.samples = {_NAMES[k]: v for k, v in written.items()}
             result.streams = {_NAMES[k]: tr.stats.to_dict() for k, tr in trackers.items() if tr.stats.received}
-            for k, pairs in clock_pairs.items():
-                if pairs:
-                    fit = fit_clock(*np.array(pairs, dtype=np.int64).T)
-                    if fit is not None:
-                        result.clocks[_NAMES[k]] = {"source": "target clock (stamp_ns) vs host receive time",
-                                                    **fit.to_dict()}
+            for k, env in clocks.items():
+                fit = env.fit()
+                if fit is not None:
+                    result.clocks[_NAMES[k]] = {"source": "target clock (stamp_ns) vs host receive time",
+                                                **fit.to_dict()}
+            fit = robot_clock.fit()
+            if fit is not None:
+                result.clocks["robot_rtde"] = {
+                    "source": "robot controller clock (RTDE timestamp) vs host receive time", **fit.to_dict(),
+                    "live_map": {"robot_offset_ns": robot_map.robot_offset, "target_offset_ns": robot_map.target_offset,
+                                 "how": "log_time = controller_time + robot_offset - target_offset (minimum "
+                                        "host-minus-source differences so far; drift not corrected live)",
+                                 "held_back": robot_map.held_back, "before_start": robot_map.before_start}}
             if writer is not None:
                 try:
                     if error is None:

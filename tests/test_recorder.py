@@ -339,3 +339,67 @@ def test_esu_emulate_cli_streams_a_shipped_dataset_with_faults(tmp_path, capsys)
     assert sent["faults"]["dropped"] == 25 and sent["samples"]["stabilizer"] == 5000
     assert main(["emulate", "--synthetic", "1", "--host", "192.0.2.7"]) == 2
     assert "not a loopback address" in capsys.readouterr().err
+
+
+class _FakeRtde:
+    """ur-rtde's receive interface stand-in: a 500 Hz controller clock c = (h - h1) (1 + r) on the host clock h,
+    joint values that are functions of c (so the test knows what each state must hold)."""
+
+    def __init__(self, drift: float):
+        self.h1, self.r = time.time_ns() - 7_000_000_000, drift
+
+    def getTimestamp(self):  # noqa: N802 - ur-rtde's name
+        c = (time.time_ns() - self.h1) * (1 + self.r) * 1e-9
+        return np.floor(c / 0.002) * 0.002  # a new state every 2 ms
+
+    def getActualQ(self):  # noqa: N802
+        c = self.getTimestamp()
+        return [np.sin(c + k) for k in range(6)]
+
+    def getActualTCPPose(self):  # noqa: N802
+        c = self.getTimestamp()
+        return [0.1 * k + 1e-3 * c for k in range(6)]
+
+
+def test_rtde_states_are_recorded_on_the_target_clock(tmp_path):
+    """Robot states from an RTDE interface: values kept, mapped onto the target clock, the drift fitted."""
+    from logging_io.rtde_source import RtdeSource
+
+    stab, _ = _frames(3.5, seed=9)
+    fake = _FakeRtde(drift=500e-6)
+    rec = _InProcess(tmp_path / "rtde.mcap", idle_timeout_s=0.5, robot_source=RtdeSource("robot", interface=fake))
+    wall_minus_mono = time.time_ns() - int(time.monotonic() * 1e9)
+    sent = Emulator(stab, None, port=rec.port).run()
+    res = rec.join()["result"]
+    log = read_log(tmp_path / "rtde.mcap", salvage=False)
+    r = log.robot
+    c = r["controller_time"].to_numpy()
+    assert len(r) > 500 and np.all(np.diff(c) > 0)
+    for k in range(6):  # each state's values are those the interface gave at its timestamp
+        np.testing.assert_allclose(r[f"q_{k}"].to_numpy(), np.sin(c + k), rtol=0, atol=1e-12)
+    # truth: state c became current at host wall time h = h1 + c / (1 + r); the target stamped t0_stamp at
+    # wall time t0 and counts host time from there
+    h = fake.h1 + c * 1e9 / (1 + fake.r)
+    t0_wall = sent.t0_monotonic * 1e9 + wall_minus_mono
+    t0_stamp = int(np.asarray(stab["log_time_ns"])[9])  # the first datagram's newest sample
+    truth = t0_stamp + (h - t0_wall)
+    err = r["log_time_ns"].to_numpy() - truth
+    assert abs(np.median(err)) < 3e6, np.median(err)  # [ns]: latencies of both streams, poll period 1 ms
+    fit = res.clocks["robot_rtde"]
+    print(f"RTDE map error median {np.median(err) / 1e6:.3f} ms, max {np.abs(err).max() / 1e6:.3f} ms; "
+          f"drift {fit['drift'] * 1e6:.1f} ppm (truth {(1 / (1 + fake.r) - 1) * 1e6:.1f})")
+    assert abs(fit["drift"] - (1 / (1 + fake.r) - 1)) < 150e-6, fit  # -500 ppm, seen over ~3 s
+
+
+def test_clock_envelope_gives_the_fit_of_all_pairs():
+    from logging_io.clock import ClockEnvelope
+
+    rng = np.random.default_rng(8)
+    s = np.arange(0, 20_000_000_000, 2_000_000, dtype=np.int64) + 123
+    h = s + np.rint(5e9 + 30e-6 * (s - s[0]) + rng.exponential(200_000, s.size)).astype(np.int64)
+    env = ClockEnvelope()
+    for a, b in zip(s.tolist(), h.tolist()):
+        env.add(a, b)
+    a, b = env.fit(), fit_clock(s, h)
+    assert (a.source0_ns, a.offset_ns, a.drift, a.residual_ns, a.windows) == (
+        b.source0_ns, b.offset_ns, b.drift, b.residual_ns, b.windows)

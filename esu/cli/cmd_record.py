@@ -31,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "0.5: a crash loses about that much)")
     parser.add_argument("--rtde", metavar="ROBOT_IP",
                         help="also record the robot over RTDE (needs the optional extra: pip install esu-toolkit[rtde])")
+    parser.add_argument("--rtde-hz", type=float, default=500.0,
+                        help="RTDE output rate [Hz] (500 e-Series, 125 CB3; default 500)")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -52,13 +54,12 @@ def run(args: argparse.Namespace) -> int:
     from logging_io.recorder import Recorder
 
     if args.rtde:
-        from logging_io.rtde_source import RtdeNotWiredError, require_ur_rtde
+        from logging_io.rtde_source import RtdeSource, require_ur_rtde
 
         require_ur_rtde()
-        raise RtdeNotWiredError(
-            "--rtde: ur-rtde is installed, but recording RTDE alongside the UDP stream is not wired into the "
-            "recorder in this version; record the robot with ur-rtde's own recorder and join it with "
-            "`esu convert --robot robot.csv`")
+        robot_source = RtdeSource(args.rtde, frequency_hz=args.rtde_hz)
+    else:
+        robot_source = None
     config = {}
     if args.config:
         try:
@@ -70,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
         idle_timeout_s=args.idle_timeout_s, flush_interval_s=args.flush_interval_s,
         status_interval_s=1.0 if sys.stderr.isatty() else 2.0,
         on_status=None if args.quiet else _status_printer(sys.stderr.isatty()),
+        robot_source=robot_source,
         on_ready=lambda a: progress(f"esu record: listening on {a[0]}:{a[1]} -> {args.output} "
                                     "(Ctrl-C or SIGTERM to finish)"),
     )
