@@ -92,3 +92,11 @@ def test_importing_core_loads_no_library():
             "and m not in ('esu.errors',)))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.split() == ["[]", "[]"], out.stdout
+
+
+def test_importing_controller_loads_no_sysid_and_no_numba():
+    """The plant model lives in the core, so the controller package stands without the identification one."""
+    code = ("import sys, controller; "
+            "print(sorted(m for m in sys.modules if m == 'sysid' or m.startswith('sysid.') or m == 'numba'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
