@@ -128,6 +128,9 @@ class Recorder:
         Robot states over RTDE (:class:`~logging_io.rtde_source.RtdeSource`), mapped onto the
         target's clock (:class:`~logging_io.rtde_source.RobotClockMap`) and written to
         ``/robot/state``; use it instead of kind-2 datagrams, not with them.
+    live_view : LiveView, optional
+        Also publish what is written, and the status, to Foxglove
+        (:class:`~logging_io.live_view.LiveView`); closed when the recording ends.
     """
 
     def __init__(
@@ -147,6 +150,7 @@ class Recorder:
         on_status: Callable[[RecorderStatus], None] | None = None,
         on_ready: Callable[[tuple[str, int]], None] | None = None,
         robot_source: Any = None,
+        live_view: Any = None,
     ) -> None:
         self.path = Path(path)
         self.host, self.port = host, port
@@ -157,6 +161,7 @@ class Recorder:
         self.window, self.status_interval_s = window, status_interval_s
         self.on_status, self.on_ready = on_status, on_ready
         self.robot_source = robot_source
+        self.live_view = live_view
         self._stop = threading.Event()
         self._stopped_by = ""
 
@@ -239,8 +244,10 @@ class Recorder:
                     # the recorder flushes on its own schedule: LogWriter's log-time trigger is set out of reach
                     writer = LogWriter(self.path, self._config(samples, k), flush_interval_s=10 * 86400.0)
                     writer.open()
-                (writer.write_stabilizer if k == KIND_STABILIZER else writer.write_robot_state)(
-                    samples_to_frame(k, samples))
+                frame = samples_to_frame(k, samples)
+                (writer.write_stabilizer if k == KIND_STABILIZER else writer.write_robot_state)(frame)
+                if self.live_view is not None:
+                    self.live_view.publish(k, frame)
                 written[k] += samples.shape[0]
             if self.robot_source is not None:
                 robot_held.extend(self.robot_source.drain())
@@ -253,11 +260,13 @@ class Recorder:
                         keep = log_ns >= int(writer.config["start_time_ns"])
                         robot_map.before_start += int(np.sum(~keep))
                         if keep.any():
-                            writer.write_robot_state({
-                                "log_time_ns": log_ns[keep],
-                                "controller_time": np.array([r[0] for r in robot_held])[keep],
-                                "q": np.array([r[1] for r in robot_held], dtype=np.float64)[keep],
-                                "tcp_pose": np.array([r[2] for r in robot_held], dtype=np.float64)[keep]})
+                            frame = {"log_time_ns": log_ns[keep],
+                                     "controller_time": np.array([r[0] for r in robot_held])[keep],
+                                     "q": np.array([r[1] for r in robot_held], dtype=np.float64)[keep],
+                                     "tcp_pose": np.array([r[2] for r in robot_held], dtype=np.float64)[keep]}
+                            writer.write_robot_state(frame)
+                            if self.live_view is not None:
+                                self.live_view.publish(KIND_ROBOT, frame)
                         written[KIND_ROBOT] += int(keep.sum())
                         for c_ns, h_ns in zip(ctrl.tolist(), host.tolist()):
                             robot_clock.add(c_ns, h_ns)
@@ -300,10 +309,14 @@ class Recorder:
                 if now >= next_block:
                     write_block()
                     next_block = now + self.flush_interval_s
-                if now >= next_status and self.on_status:
+                if now >= next_status and (self.on_status or self.live_view is not None):
                     n = sum(written.values())
-                    self.on_status(self._status(now - t_start, n, (n - last_status[1]) / max(now - last_status[0], 1e-9),
-                                                trackers, result, q.qsize(), counts["overflows"], writer))
+                    status = self._status(now - t_start, n, (n - last_status[1]) / max(now - last_status[0], 1e-9),
+                                          trackers, result, q.qsize(), counts["overflows"], writer)
+                    if self.on_status:
+                        self.on_status(status)
+                    if self.live_view is not None:
+                        self.live_view.status(status)
                     last_status = (now, n)
                     next_status = now + self.status_interval_s
                 if self._stop.is_set() and q.empty():
@@ -322,6 +335,8 @@ class Recorder:
             self._stop.set()
             if self.robot_source is not None:
                 self.robot_source.stop()
+            if self.live_view is not None:
+                self.live_view.close()
             receiver.join(timeout=1.0)
             sock.close()
             result.queue_overflows = counts["overflows"]

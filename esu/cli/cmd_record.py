@@ -33,6 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also record the robot over RTDE (needs the optional extra: pip install esu-toolkit[rtde])")
     parser.add_argument("--rtde-hz", type=float, default=500.0,
                         help="RTDE output rate [Hz] (500 e-Series, 125 CB3; default 500)")
+    parser.add_argument("--foxglove", action="store_true",
+                        help="serve the signals live to Foxglove (ws://127.0.0.1:PORT; needs the optional extra: "
+                             "pip install esu-toolkit[foxglove])")
+    parser.add_argument("--foxglove-port", type=int, default=8765, help="port of the Foxglove server (default 8765)")
+    parser.add_argument("--foxglove-every", type=int, default=10,
+                        help="publish every N-th stabilizer sample to Foxglove (default 10 = 500 Hz)")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -60,6 +66,12 @@ def run(args: argparse.Namespace) -> int:
         robot_source = RtdeSource(args.rtde, frequency_hz=args.rtde_hz)
     else:
         robot_source = None
+    live_view = None
+    if args.foxglove:
+        from logging_io.live_view import LiveView
+
+        live_view = LiveView(port=args.foxglove_port, every=args.foxglove_every)
+        progress(f"esu record: Foxglove live view on ws://127.0.0.1:{live_view.port}")
     config = {}
     if args.config:
         try:
@@ -71,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         idle_timeout_s=args.idle_timeout_s, flush_interval_s=args.flush_interval_s,
         status_interval_s=1.0 if sys.stderr.isatty() else 2.0,
         on_status=None if args.quiet else _status_printer(sys.stderr.isatty()),
-        robot_source=robot_source,
+        robot_source=robot_source, live_view=live_view,
         on_ready=lambda a: progress(f"esu record: listening on {a[0]}:{a[1]} -> {args.output} "
                                     "(Ctrl-C or SIGTERM to finish)"),
     )
