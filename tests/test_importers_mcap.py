@@ -183,3 +183,33 @@ def test_a_converted_ros2_bag_identifies_like_the_native_log(tmp_path, capsys):
     truth_f = native.truth["plant"]["tau"]["platform"]["f_hz"]
     tau = models[0]["tau"]["platform"]
     assert abs(tau["f_hz"] - truth_f) < 5 * tau["f_hz_std"] + 0.005 * truth_f
+
+
+def test_ros1_channels_convert_exactly(tmp_path):
+    """An MCAP file with ROS 1 channels (ros1msg schema, ros1 encoding; rosbags serializes them)."""
+    from mcap.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    js_t, h_t, t_t = (store.types[n] for n in ("sensor_msgs/msg/JointState", "std_msgs/msg/Header",
+                                               "builtin_interfaces/msg/Time"))
+    rng = np.random.default_rng(1)
+    x = rng.normal(0, 1e-5, (200, 2))
+    ns = 1_600_000_000_000_000_000 + np.arange(200, dtype=np.int64) * 200_000
+    path = tmp_path / "ros1.mcap"
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros1", library="test")
+        sid = w.register_schema("sensor_msgs/JointState", "ros1msg",
+                                store.generate_msgdef("sensor_msgs/msg/JointState")[0].encode())
+        cid = w.register_channel("/sensors", "ros1", sid)
+        for k in range(200):
+            t = int(ns[k])
+            msg = js_t(header=h_t(seq=k, stamp=t_t(sec=t // 10**9, nanosec=t % 10**9), frame_id="rig"),
+                       name=["left", "right"], position=x[k], velocity=np.zeros(0), effort=np.zeros(0))
+            w.add_message(cid, t + 5000, bytes(store.serialize_ros1(msg, "sensor_msgs/msg/JointState")), t + 5000, k)
+        w.finish()
+    imp = import_file(path, mapping=_mapping({"x_l": "/sensors.position[left]:m", "x_r": "/sensors.position[1]:m"}),
+                      options=ImportOptions(mode="blocked"), timestamp="header")
+    np.testing.assert_array_equal(imp.stabilizer["log_time_ns"].to_numpy(), ns)
+    np.testing.assert_array_equal(imp.stabilizer[["x_l", "x_r"]].to_numpy(), x)

@@ -1,8 +1,9 @@
 """Decoders for the messages of foreign MCAP channels, built from the file's own schemas.
 
-CDR messages with a ``ros2msg`` or ``ros2idl`` schema are decoded by ``rosbags`` (its type system
-parses the schema text, dependencies included, and its generated CDR deserializer decodes);
-types a schema refers to without defining them are taken from rosbags' bundled ROS 2 store.
+CDR messages with a ``ros2msg`` or ``ros2idl`` schema, and ROS 1 messages with a ``ros1msg``
+schema (``mcap`` files converted from ROS 1 bags), are decoded by ``rosbags`` (its type system
+parses the schema text, dependencies included, and its generated deserializers decode); types a
+schema refers to without defining them are taken from rosbags' bundled ROS 2 (ROS 1) store.
 JSON channels are decoded with :func:`json.loads`. No codec is written here.
 """
 
@@ -16,7 +17,7 @@ from logging_io.importers.errors import UnknownFormatError, missing_extra
 __all__ = ["DECODABLE", "make_decoder"]
 
 #: (message encoding, schema encoding) pairs that can be decoded.
-DECODABLE = (("cdr", "ros2msg"), ("cdr", "ros2idl"), ("json", "jsonschema"), ("json", ""))
+DECODABLE = (("cdr", "ros2msg"), ("cdr", "ros2idl"), ("ros1", "ros1msg"), ("json", "jsonschema"), ("json", ""))
 _SEP = "=" * 80 + "\n"
 _KNOWN = [f"{m}/{s or 'schemaless'}" for m, s in DECODABLE]
 
@@ -24,7 +25,7 @@ _KNOWN = [f"{m}/{s or 'schemaless'}" for m, s in DECODABLE]
 def _types_from_schema(name: str, encoding: str, text: str) -> dict[str, Any]:
     from rosbags.typesys import get_types_from_idl, get_types_from_msg
 
-    if encoding == "ros2msg":
+    if encoding in ("ros2msg", "ros1msg"):
         return dict(get_types_from_msg(text, name))
     types: dict[str, Any] = {}
     if text.startswith(_SEP + "IDL: ") or (_SEP + "IDL: ") in text:
@@ -66,7 +67,8 @@ def make_decoder(topic: str, message_encoding: str, schema_name: str, schema_enc
     """
     if message_encoding == "json":
         return json.loads
-    if message_encoding != "cdr" or schema_encoding not in ("ros2msg", "ros2idl"):
+    ros1 = (message_encoding, schema_encoding) == ("ros1", "ros1msg")
+    if not ros1 and (message_encoding != "cdr" or schema_encoding not in ("ros2msg", "ros2idl")):
         raise UnknownFormatError(
             f"topic {topic!r} has message encoding {message_encoding!r} with schema encoding {schema_encoding!r}; "
             f"expected one of {_KNOWN}. Convert it with the tool that "
@@ -79,7 +81,7 @@ def make_decoder(topic: str, message_encoding: str, schema_name: str, schema_enc
     try:
         text = schema_data.decode("utf-8")
         types = _types_from_schema(schema_name, schema_encoding, text)
-        bundled = get_typestore(Stores.LATEST).fielddefs
+        bundled = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.LATEST).fielddefs
         missing = _referenced(types) - set(types)
         while missing:  # dependencies the schema leaves out (e.g. std_msgs/msg/Header): rosbags' own
             name = missing.pop()
@@ -93,6 +95,8 @@ def make_decoder(topic: str, message_encoding: str, schema_name: str, schema_enc
             f"topic {topic!r}: cannot parse its {schema_encoding} schema {schema_name!r} ({type(exc).__name__}: {exc}); "
             "expected a valid ROS 2 message definition"
         ) from None
+    if ros1 and "/msg/" not in schema_name and schema_name.count("/") == 1:  # ROS 1 names: pkg/Type
+        schema_name = schema_name.replace("/", "/msg/")
     if schema_name not in store.types:
         raise UnknownFormatError(
             f"topic {topic!r}: its {schema_encoding} schema does not define {schema_name!r} (it defines "
@@ -100,6 +104,6 @@ def make_decoder(topic: str, message_encoding: str, schema_name: str, schema_enc
         )
 
     def decode(raw: bytes) -> Any:
-        return store.deserialize_cdr(raw, schema_name)
+        return store.deserialize_ros1(raw, schema_name) if ros1 else store.deserialize_cdr(raw, schema_name)
 
     return decode
