@@ -164,6 +164,7 @@ class Recorder:
         self.live_view = live_view
         self._stop = threading.Event()
         self._stopped_by = ""
+        self.bound: tuple[str, int] = (host, port)
 
     def stop(self, reason: str = "stop") -> None:
         """Finish the recording: drain what was received, close the file (safe from a signal handler)."""
@@ -216,8 +217,9 @@ class Recorder:
         robot_clock = ClockEnvelope()
         if self.robot_source is not None:
             self.robot_source.start()
+        self.bound = sock.getsockname()[:2]  # the port actually bound (port=0 picks one)
         if self.on_ready:
-            self.on_ready(sock.getsockname()[:2])
+            self.on_ready(self.bound)
         trackers = {k: SequenceTracker(self.window) for k in _NAMES}
         pending: dict[int, list[np.ndarray]] = {k: [] for k in _NAMES}
         clocks = {k: ClockEnvelope() for k in _NAMES}
@@ -381,7 +383,7 @@ class Recorder:
                                "start_time_ns": int(samples["stamp_ns"][0])}
         if mode is not None:
             cfg.setdefault("mode", mode)
-        cfg["recorder"] = {"layout_version": VERSION, "host": self.host, "port": self.port,
+        cfg["recorder"] = {"layout_version": VERSION, "host": self.host, "port": int(self.bound[1]),
                            "flush_interval_s": self.flush_interval_s, "window": self.window,
                            "host_time_at_start_ns": time.time_ns()}
         return cfg

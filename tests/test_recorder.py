@@ -171,6 +171,7 @@ def test_recorded_run_is_bit_exact_with_no_drops(tmp_path):
     assert not [f for f in log.checks.findings if f.kind in ("dropped_samples", "salvage")]
     meta = log.metadata[RECORDER_RECORD]
     assert '"dropped": 0' in meta["json"] and log.config["recorder"]["layout_version"] == 1
+    assert log.config["recorder"]["port"] == rec.port  # the port bound, not the 0 asked for
 
 
 def test_injected_loss_reorder_duplication_and_garbage_are_counted_exactly(tmp_path):
