@@ -305,7 +305,12 @@ def monte_carlo(
             rng = stream_rng(identity, seed, "plant", m)
             models.append(draw_plant(model, rng) if plant_unc else model)
             sensors.append(sensor.drawn(rng) if sensor_unc else sensor)
-    lps = [plant if (mdl is model and plant is not None) else loop_plant(mdl, fs) for mdl in models]
+    built: dict[int, LoopPlant] = {} if plant is None else {id(model): plant}  # one per distinct model
+    lps = []
+    for mdl in models:
+        if id(mdl) not in built:
+            built[id(mdl)] = loop_plant(mdl, fs)
+        lps.append(built[id(mdl)])
     n_p = max(lp.kernel_arrays[0].shape[1] for lp in lps)
     cases = []
     for mdl, lp, sen in zip(models, lps, sensors):
