@@ -59,13 +59,18 @@ def main(argv: list[str] | None = None) -> None:
         t = time.perf_counter()
         cols = _rosbags_read(path)
         t_peer = time.perf_counter() - t
-    same = all(np.array_equal(np.asarray(v).astype(df[c].dtype), df[c].to_numpy()) for c, v in cols.items()
-               if c in df.columns)
+    same = all(
+        np.array_equal(np.asarray(v).astype(df[c].dtype), df[c].to_numpy()) for c, v in cols.items() if c in df.columns
+    )
     load = os.getloadavg()
-    print(f"{args.seconds:g} s stabilizer log at 5 kHz = {n} messages; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print(
+        f"{args.seconds:g} s stabilizer log at 5 kHz = {n} messages; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    )
     print(f"  ours  read_log (best of 3):                       {t_ours:7.3f} s  {n / t_ours / 1e6:6.2f} M rows/s")
-    print(f"  rosbags AnyReader + deserialize per message:     {t_peer:7.3f} s  {n / t_peer / 1e6:6.3f} M rows/s"
-          f"  -> read_log is {t_peer / t_ours:,.0f}x faster; values identical: {'yes' if same else 'NO'}")
+    print(
+        f"  rosbags AnyReader + deserialize per message:     {t_peer:7.3f} s  {n / t_peer / 1e6:6.3f} M rows/s"
+        f"  -> read_log is {t_peer / t_ours:,.0f}x faster; values identical: {'yes' if same else 'NO'}"
+    )
 
 
 if __name__ == "__main__":

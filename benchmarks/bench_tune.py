@@ -57,7 +57,9 @@ def main() -> None:
     model = PlantModel.nominal()
     tune(model)  # warm: imports, caches
     load = os.getloadavg()
-    print(f"tune(PlantModel.nominal()), rejection strategy, both DOF; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print(
+        f"tune(PlantModel.nominal()), rejection strategy, both DOF; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    )
     c, w = _timed(lambda: tune(model))
     print(f"  ours  tune() in process (warm, one BLAS thread):  CPU {c:6.2f} s  wall {w:6.2f} s")
 
@@ -68,15 +70,35 @@ def main() -> None:
     for f_t in o.resonance_grid_hz:
         _, k, _, _, kp, f_res, _, _ = _p_gain(plant, "tau", f_t, fs_hz=5000.0, delay_samples=1, method="tustin")
         p_gains[f_t] = (kp, f_res)
-    ls = LoopSearch(plants, 5000.0, 1, "tustin", o.band_hz, robot_band_hz(plant), o.robot_weight, o.min_modulus_margin,
-                    o.min_gain_margin_db, o.min_phase_margin_deg, o.min_gain_reduction_margin_db)
-    args = (k, p_gains, o.ppf_frequency_ratios, o.zeta_c_grid, np.linspace(0.02, 0.98, o.rejection_ratio_grid),
-            np.asarray(o.integral_corner_grid_hz), lambda p: True)
+    ls = LoopSearch(
+        plants,
+        5000.0,
+        1,
+        "tustin",
+        o.band_hz,
+        robot_band_hz(plant),
+        o.robot_weight,
+        o.min_modulus_margin,
+        o.min_gain_margin_db,
+        o.min_phase_margin_deg,
+        o.min_gain_reduction_margin_db,
+    )
+    args = (
+        k,
+        p_gains,
+        o.ppf_frequency_ratios,
+        o.zeta_c_grid,
+        np.linspace(0.02, 0.98, o.rejection_ratio_grid),
+        np.asarray(o.integral_corner_grid_hz),
+        lambda p: True,
+    )
     with single_thread_blas():
         c_f, w_f = _timed(lambda: search_design(ls, *args), 1)
         c_r, w_r = _timed(lambda: search_design_reference(ls, *args), 1)
-    print(f"  grid search, tau (12600 designs, no exact check): fast path CPU {c_f:.2f} s, reference path "
-          f"(whole grid with margins first) CPU {c_r:.2f} s -> fast path {c_r / c_f:.1f}x faster")
+    print(
+        f"  grid search, tau (12600 designs, no exact check): fast path CPU {c_f:.2f} s, reference path "
+        f"(whole grid with margins first) CPU {c_r:.2f} s -> fast path {c_r / c_f:.1f}x faster"
+    )
 
     with tempfile.TemporaryDirectory() as tmp:
         mj = Path(tmp) / "model.json"
@@ -84,9 +106,11 @@ def main() -> None:
         esu = str(Path(sys.executable).with_name("esu"))
         c_i, w_i = _child([sys.executable, "-c", "import controller"])
         c_e, w_e = _child([esu, "tune", str(mj), "-o", str(Path(tmp) / "c.json")])
-    print(f"  esu tune MODEL.json -o controller.json (new process): CPU {c_e:6.2f} s  wall {w_e:6.2f} s "
-          f"(target <= 2 s CPU: {'met' if c_e <= 2.0 else 'NOT met'}); of it `import controller` alone: "
-          f"CPU {c_i:.2f} s, wall {w_i:.2f} s")
+    print(
+        f"  esu tune MODEL.json -o controller.json (new process): CPU {c_e:6.2f} s  wall {w_e:6.2f} s "
+        f"(target <= 2 s CPU: {'met' if c_e <= 2.0 else 'NOT met'}); of it `import controller` alone: "
+        f"CPU {c_i:.2f} s, wall {w_i:.2f} s"
+    )
     print(f"  load average now {os.getloadavg()[0]:.2f}")
 
 

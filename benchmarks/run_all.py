@@ -94,14 +94,19 @@ def run_bench(script: Path, args: list[str], echo: bool = True) -> BenchRun:
 
 def thread_settings() -> list[str]:
     """The numba and BLAS/OpenMP thread settings a benchmark process starts with."""
-    rows = [f"{v}={os.environ[v]}" for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                                            "MKL_NUM_THREADS") if v in os.environ]
+    rows = [
+        f"{v}={os.environ[v]}"
+        for v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+        if v in os.environ
+    ]
     if not rows:
         rows.append("no thread variables set (NUMBA_NUM_THREADS, OMP/OPENBLAS/MKL_NUM_THREADS)")
-    code = ("import numba, threadpoolctl, numpy\n"
-            "print(f'numba {numba.__version__}: {numba.config.NUMBA_NUM_THREADS} threads by default')\n"
-            "for i in threadpoolctl.threadpool_info():\n"
-            "    print(f\"{i['internal_api']} {i.get('version')} ({i['user_api']}): {i['num_threads']} threads\")\n")
+    code = (
+        "import numba, threadpoolctl, numpy\n"
+        "print(f'numba {numba.__version__}: {numba.config.NUMBA_NUM_THREADS} threads by default')\n"
+        "for i in threadpoolctl.threadpool_info():\n"
+        "    print(f\"{i['internal_api']} {i.get('version')} ({i['user_api']}): {i['num_threads']} threads\")\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
     rows += out.stdout.split("\n") if out.returncode == 0 else [f"(thread query failed: {out.stderr.strip()})"]
     return [r for r in rows if r.strip()]
@@ -111,10 +116,16 @@ def machine() -> list[str]:
     """Cores, Python and library versions and the commit, one fact a line."""
     code = "import numpy, scipy, pandas; print(numpy.__version__, scipy.__version__, pandas.__version__)"
     vers = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.split()
-    commit = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True,
-                            cwd=REPO).stdout.strip() or "unknown"
-    rows = [f"{os.cpu_count()} cores, {platform.machine()}, {platform.system()} {platform.release()}",
-            f"Python {platform.python_version()}"]
+    commit = (
+        subprocess.run(
+            ["git", "describe", "--always", "--dirty"], capture_output=True, text=True, cwd=REPO
+        ).stdout.strip()
+        or "unknown"
+    )
+    rows = [
+        f"{os.cpu_count()} cores, {platform.machine()}, {platform.system()} {platform.release()}",
+        f"Python {platform.python_version()}",
+    ]
     if len(vers) == 3:
         rows.append(f"numpy {vers[0]}, scipy {vers[1]}, pandas {vers[2]}")
     rows.append(f"commit {commit}")
@@ -132,10 +143,15 @@ def render(runs: list[BenchRun], machine_rows: list[str], threads: list[str], qu
         out += ["**Quick mode** (`--quick`): shrunk sizes, not the numbers to quote.", ""]
     out += [f"- {r}" for r in machine_rows]
     out += [f"- threads: {t}" for t in threads]
-    out += [f"- all benchmarks: {total_s:.0f} s wall (budget {BUDGET_S:.0f} s: {'met' if total_s <= BUDGET_S else 'NOT met'})", ""]
+    out += [
+        f"- all benchmarks: {total_s:.0f} s wall (budget {BUDGET_S:.0f} s: {'met' if total_s <= BUDGET_S else 'NOT met'})",
+        "",
+    ]
     out += ["| benchmark | exit | wall [s] | load average before → after (1, 5, 15 min) |", "|---|---|---|---|"]
-    out += [f"| `{r.name}` | {r.returncode} | {r.wall_s:.1f} | {_fmt_load(r.load_before)} → {_fmt_load(r.load_after)} |"
-            for r in runs]
+    out += [
+        f"| `{r.name}` | {r.returncode} | {r.wall_s:.1f} | {_fmt_load(r.load_before)} → {_fmt_load(r.load_after)} |"
+        for r in runs
+    ]
     out += ["", "## Ratios against peers and targets (this run)", ""]
     for r in runs:
         out += [f"**`{r.name}`**", ""]
@@ -143,8 +159,9 @@ def render(runs: list[BenchRun], machine_rows: list[str], threads: list[str], qu
         out += ["```text", *lines, "```", ""]
     out += ["## Full output", ""]
     for r in runs:
-        cmd = " ".join(["python", *(Path(a).relative_to(REPO).as_posix() if a.startswith(str(REPO)) else a
-                                    for a in r.argv)])
+        cmd = " ".join(
+            ["python", *(Path(a).relative_to(REPO).as_posix() if a.startswith(str(REPO)) else a for a in r.argv)]
+        )
         out += [f"### `{r.name}`", "", f"`{cmd}`", "", "```text", r.output.rstrip("\n"), "```", ""]
     return "\n".join(out)
 

@@ -24,7 +24,8 @@ def bench_dir(tmp_path: Path) -> Path:
     d = tmp_path / "benchmarks"
     d.mkdir()
     (d / "bench_a.py").write_text(
-        "import sys\nprint('peer 12.0 ms, ours 3.0 ms -> ratio 4.0x')\nprint('setup line', sys.argv[1:])\n")
+        "import sys\nprint('peer 12.0 ms, ours 3.0 ms -> ratio 4.0x')\nprint('setup line', sys.argv[1:])\n"
+    )
     (d / "bench_b.py").write_text("print('ours 5 ms, target <= 10 ms: met')\nraise SystemExit(3)\n")
     (d / "study_c.py").write_text("raise SystemExit('a study must not run')\n")
     return d

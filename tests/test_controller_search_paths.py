@@ -46,15 +46,33 @@ def _setup(plant, dof: str, o: TuningOptions):
     for f_t in o.resonance_grid_hz:
         _, k, _, _, kp, f_res, _, _ = _p_gain(plant, dof, f_t, fs_hz=FS, delay_samples=1, method="tustin")
         p_gains[f_t] = (kp, f_res)
-    ls = LoopSearch(plants, FS, 1, "tustin", o.band_hz, robot_band_hz(plant), o.robot_weight, o.min_modulus_margin,
-                    o.min_gain_margin_db, o.min_phase_margin_deg, o.min_gain_reduction_margin_db)
+    ls = LoopSearch(
+        plants,
+        FS,
+        1,
+        "tustin",
+        o.band_hz,
+        robot_band_hz(plant),
+        o.robot_weight,
+        o.min_modulus_margin,
+        o.min_gain_margin_db,
+        o.min_phase_margin_deg,
+        o.min_gain_reduction_margin_db,
+    )
     specs = [LoopSpec(p, DofControllerParams(kp=0.0), FS, 1, "tustin", FS) for p in plants]
 
     def verify(p):
         return all(_meets(margins(sp.with_params(p), n_grid=o.margin_grid), o, reduction=True) for sp in specs)
 
-    args = (k, p_gains, o.ppf_frequency_ratios, o.zeta_c_grid, np.linspace(0.02, 0.98, o.rejection_ratio_grid),
-            np.asarray(o.integral_corner_grid_hz), verify)
+    args = (
+        k,
+        p_gains,
+        o.ppf_frequency_ratios,
+        o.zeta_c_grid,
+        np.linspace(0.02, 0.98, o.rejection_ratio_grid),
+        np.asarray(o.integral_corner_grid_hz),
+        verify,
+    )
     return ls, args
 
 

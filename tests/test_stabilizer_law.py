@@ -59,15 +59,27 @@ def _random_config(seed: int) -> ControllerConfig:
         kp = scale * 1e5 * rng.uniform(0.5, 3.0)
         wc = 2 * math.pi * rng.uniform(100.0, 400.0)
         k = scale * 4000.0
-        dofs.append(DofControllerParams(kp=kp, ki=kp * 2 * math.pi * rng.uniform(1.0, 20.0),
-                                        g=rng.uniform(0.1, 0.9) * (k + kp) * wc**2, omega_c=wc,
-                                        zeta_c=rng.uniform(0.3, 0.8)))
+        dofs.append(
+            DofControllerParams(
+                kp=kp,
+                ki=kp * 2 * math.pi * rng.uniform(1.0, 20.0),
+                g=rng.uniform(0.1, 0.9) * (k + kp) * wc**2,
+                omega_c=wc,
+                zeta_c=rng.uniform(0.3, 0.8),
+            )
+        )
     return ControllerConfig(
-        tau=dofs[0], phi=dofs[1], fs_hz=FS,
-        delay_samples=int(rng.choice([0, 1, 3])), discretization=str(rng.choice(["tustin", "zoh"])),
-        transfer=str(rng.choice(["integrator", "ramp"])), thermal_action=str(rng.choice(["flag", "limit"])),
-        f_peak_n=float(rng.uniform(1.0, 3.0)), f_rms_n=float(rng.uniform(0.5, 1.0)),
-        thermal_time_constant_s=0.01, ramp_time_s=float(rng.uniform(0.0, 0.01)),
+        tau=dofs[0],
+        phi=dofs[1],
+        fs_hz=FS,
+        delay_samples=int(rng.choice([0, 1, 3])),
+        discretization=str(rng.choice(["tustin", "zoh"])),
+        transfer=str(rng.choice(["integrator", "ramp"])),
+        thermal_action=str(rng.choice(["flag", "limit"])),
+        f_peak_n=float(rng.uniform(1.0, 3.0)),
+        f_rms_n=float(rng.uniform(0.5, 1.0)),
+        thermal_time_constant_s=0.01,
+        ramp_time_s=float(rng.uniform(0.0, 0.01)),
         force_constant_n_per_a=(float(rng.uniform(8.0, 12.0)), float(rng.uniform(8.0, 12.0))),
     )
 
@@ -139,10 +151,15 @@ def test_c_header_is_the_definition_bit_for_bit(case, tmp_path):
     (tmp_path / "controller.h").write_text(c_header(cfg))
     (tmp_path / "main.c").write_text(C_PROGRAM)
     exe = tmp_path / "step"
-    subprocess.run([cc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Werror", "-o", str(exe),
-                    str(tmp_path / "main.c")], check=True, capture_output=True)
-    text = "".join(f"{a!r} {b!r} {t!r} {p!r} {e}\n" for a, b, t, p, e in
-                   zip(x_l.tolist(), x_r.tolist(), tau_d.tolist(), phi_d.tolist(), en.tolist()))
+    subprocess.run(
+        [cc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Werror", "-o", str(exe), str(tmp_path / "main.c")],
+        check=True,
+        capture_output=True,
+    )
+    text = "".join(
+        f"{a!r} {b!r} {t!r} {p!r} {e}\n"
+        for a, b, t, p, e in zip(x_l.tolist(), x_r.tolist(), tau_d.tolist(), phi_d.tolist(), en.tolist())
+    )
     rows = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True).stdout.split("\n")
     out = np.array([[float(v) for v in r.split()] for r in rows[:N]])
     np.testing.assert_array_equal(out[:, :2], i_ref)  # %.17g round-trips a double exactly
@@ -163,8 +180,9 @@ def test_replay_kernel_is_the_definition_to_machine_precision(case):
     x_l, x_r, tau_d, phi_d, _ = _inputs(seed, with_off=False)
     Phi = np.ascontiguousarray(m.sensor, dtype=float)
     w = np.c_[Phi[0, 0] * x_l + Phi[0, 1] * x_r, Phi[1, 0] * x_l + Phi[1, 1] * x_r]  # the motion the sensors read
-    got = run_closed_loop(_zero_plant(), m, w, SensorModel(noise_std_m=0.0), noise=np.zeros((N, 2)),
-                          setpoint=np.c_[tau_d, phi_d])
+    got = run_closed_loop(
+        _zero_plant(), m, w, SensorModel(noise_std_m=0.0), noise=np.zeros((N, 2)), setpoint=np.c_[tau_d, phi_d]
+    )
     Pi = np.linalg.inv(Phi)  # the replay's sensors: x = Phi^-1 w (+ zero noise)
     xs = (Pi[0, 0] * w[:, 0] + Pi[0, 1] * w[:, 1], Pi[1, 0] * w[:, 0] + Pi[1, 1] * w[:, 1])
     _, f_ref, sat_ref, _, _, _ = _definition(m, *xs, tau_d, phi_d, np.ones(N, np.uint8))
@@ -182,9 +200,15 @@ def test_bilinear_is_scipy_cont2discrete_bit_for_bit():
 
     rng = np.random.default_rng(3)
     for _ in range(200):
-        p = DofControllerParams(kp=rng.uniform(1e3, 1e6), ki=rng.uniform(0, 1e7), g=rng.uniform(1e6, 1e13),
-                                omega_c=rng.uniform(100.0, 3000.0), zeta_c=rng.uniform(0.05, 2.0))
+        p = DofControllerParams(
+            kp=rng.uniform(1e3, 1e6),
+            ki=rng.uniform(0, 1e7),
+            g=rng.uniform(1e6, 1e13),
+            omega_c=rng.uniform(100.0, 3000.0),
+            zeta_c=rng.uniform(0.05, 2.0),
+        )
         ss, dt = ppf_state_space(p), rng.uniform(1e-5, 1e-3)
-        for ours, ref in zip(bilinear(ss.A, ss.B, ss.C, ss.D, dt),
-                             scipy.signal.cont2discrete(tuple(ss), dt, method="bilinear")[:4]):
+        for ours, ref in zip(
+            bilinear(ss.A, ss.B, ss.C, ss.D, dt), scipy.signal.cont2discrete(tuple(ss), dt, method="bilinear")[:4]
+        ):
             np.testing.assert_array_equal(ours, ref)

@@ -23,15 +23,15 @@ print("\\n" + json.dumps(sorted(m for m in {HEAVY!r} if m in sys.modules)))
 
 
 def _heavy_loaded(code: str) -> list[str]:
-    out = subprocess.run([sys.executable, "-c", code + REPORT], capture_output=True, text=True, cwd=REPO,
-                         timeout=120)
+    out = subprocess.run([sys.executable, "-c", code + REPORT], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def test_esu_help_loads_no_library():
-    code = ("from esu.cli.main import main\n"
-            "try:\n    main(['--help'])\nexcept SystemExit as e:\n    assert e.code == 0\n")
+    code = (
+        "from esu.cli.main import main\ntry:\n    main(['--help'])\nexcept SystemExit as e:\n    assert e.code == 0\n"
+    )
     assert _heavy_loaded(code) == []
 
 
@@ -44,17 +44,24 @@ def test_esu_info_loads_no_numba_scipy_or_matplotlib():
 def test_import_controller_loads_no_scipy_signal_sysid_or_numba():
     code = "import controller\n"
     assert [m for m in _heavy_loaded(code) if m not in ("scipy", "controller")] == []
-    out = subprocess.run([sys.executable, "-c", "import controller, sys; print('scipy.signal' in sys.modules)"],
-                         capture_output=True, text=True, cwd=REPO, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", "import controller, sys; print('scipy.signal' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert out.stdout.strip() == "False", out.stderr
 
 
 def test_listing_locating_and_loading_datasets_does_not_start_the_simulator():
-    code = ("import datasets\n"
-            "names = [d.name for d in datasets.list()]\n"
-            "assert 'push_reference' in names, names\n"
-            "datasets.path('push_reference')\n"
-            "if datasets.path('push_reference').is_file():\n    datasets.load('push_reference')\n")
+    code = (
+        "import datasets\n"
+        "names = [d.name for d in datasets.list()]\n"
+        "assert 'push_reference' in names, names\n"
+        "datasets.path('push_reference')\n"
+        "if datasets.path('push_reference').is_file():\n    datasets.load('push_reference')\n"
+    )
     assert _heavy_loaded(code) == []
 
 
