@@ -5,7 +5,7 @@ three scenarios (0.03 m/s, 1 m/s, push), the simulator makes a reference run and
 (run seeds 9300 + 100 i + j), and an open-loop identification run at pose b. The toolkit then does
 what ``esu validate`` does:
 
-* identify the plant from the identification run (``replay.pipeline.identify_model``);
+* identify the plant from the identification run (``esu.workflows.identify_model``);
 * reference path: the disturbance of the reference run, replayed under the controller that ran in
   the stabilized run (``replay.predict``, default 10 noise x 5 plant draws);
 * stabilized path: the disturbance reconstructed from the stabilized run itself (Kalman, the
@@ -48,7 +48,7 @@ def _sim_log(name: str, seed: int, truth_seed: int, out: Path, controller=None):
 def study_rig(i: int, out: Path, controller, say=print) -> dict:
     from controller.config import ControllerConfig
     from replay.disturbance import disturbance_from_log
-    from replay.pipeline import NamedLog, identify_model
+    from esu.workflows import NamedLog, identify_model
     from replay.predict import predict
     from replay.validation import validate_prediction
 

@@ -24,7 +24,6 @@ from replay.kalman import (
 from replay.loop import LoopSignals, run_closed_loop, simulate_linear
 from replay.metrics import Check, ErrorStats, Spec, Verdict, error_stats, verdict
 from replay.plant import LoopPlant, loop_plant, transmissibility_discrete, transmissibility_ss
-from replay.pipeline import NamedLog, PipelineResult, run_pipeline
 from replay.predict import Prediction, predict
 from replay.report import RunResult, verdict_text, write_report
 from replay.sensor import NoiseDraw, SensorModel, fit_slow_component
@@ -37,9 +36,7 @@ __all__ = [
     "KalmanModel",
     "LoopPlant",
     "LoopSignals",
-    "NamedLog",
     "NoiseDraw",
-    "PipelineResult",
     "Prediction",
     "ReplayDataError",
     "ReplayError",
@@ -62,7 +59,6 @@ __all__ = [
     "predict",
     "quiet_segment",
     "run_closed_loop",
-    "run_pipeline",
     "simulate_linear",
     "steady_state",
     "tolerance_um",

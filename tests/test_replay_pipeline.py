@@ -97,7 +97,7 @@ def test_same_run_gives_bit_identical_numbers_in_replay_and_validate_in_any_orde
     model, controller and noise logs (the identification run), give the same numbers to the last bit."""
     import datasets
     from logging_io import read_log
-    from replay.pipeline import NamedLog, identify_model
+    from esu.workflows import NamedLog, identify_model
 
     _, rows_a = validate_rows
     extra = [str(datasets.path("push_reference")), str(datasets.path("push_stabilized"))]

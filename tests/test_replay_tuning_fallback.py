@@ -7,7 +7,7 @@ import pytest
 import controller.tuning
 from controller.errors import TuningError
 from replay.errors import ReplayDataError
-from replay.pipeline import tune_with_fallback
+from esu.workflows import tune_with_fallback
 from sysid import PlantModel
 
 

@@ -14,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import datasets
     from replay.errors import ReplayDataError
-    from replay.pipeline import NamedLog, run_pipeline
+    from esu.workflows import NamedLog, run_pipeline
     from replay.record import input_record
 
     from esu.cli.cmd_validate import pipeline_options

@@ -78,12 +78,11 @@ def timed_progress():
 def finish(result: Any, args: argparse.Namespace, title: str, say=progress, record: dict | None = None) -> int:
     """Write the report, print the verdict table (or the JSON list, with ``record``: toolkit version and
     input hashes) and return the verdict's exit code."""
-    from replay.report import verdict_text, write_report
+    from esu.workflows import write_pipeline_report
+    from replay.report import verdict_text
 
     if args.report:
-        notes = [*result.notes, *(f"tuning: {s}" for s in result.tuning_steps)]
-        path = write_report(args.report, result.runs, result.model, result.config, title=title,
-                            model_label=result.model_label, notes=notes, progress=say)
+        path = write_pipeline_report(args.report, result, title=title, progress=say)
         say(f"report: {path}")
     if args.json:
         rec = record or {}
@@ -92,17 +91,6 @@ def finish(result: Any, args: argparse.Namespace, title: str, say=progress, reco
         print(f"model: {result.model_label}")
         print(verdict_text(result.runs))
     return report_verdict(args.command, result.runs)
-
-
-def read_named(paths: Sequence[str], say=progress) -> list[Any]:
-    from logging_io import read_log
-    from replay.pipeline import NamedLog
-
-    out = []
-    for p in paths:
-        say(f"reading {p}")
-        out.append(NamedLog(str(p), read_log(p)))
-    return out
 
 
 def pipeline_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -114,10 +102,10 @@ def pipeline_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from replay.pipeline import run_pipeline
+    from esu.workflows import read_named_logs, run_pipeline
     from replay.record import input_record
 
     say = timed_progress()
     opts = pipeline_options(args)
-    result = run_pipeline(read_named(args.logs, say), progress=say, **opts)
+    result = run_pipeline(read_named_logs(args.logs, say), progress=say, **opts)
     return finish(result, args, "ESU validation report", say, input_record([("log", p) for p in args.logs]))

@@ -1,4 +1,7 @@
-"""The validation pipeline behind ``esu validate`` and ``esu demo``: identify -> tune -> replay -> compare.
+"""The validation workflow behind ``esu validate`` and ``esu demo``: identify -> tune -> replay -> compare.
+
+It sits above the libraries (``sysid`` identifies, ``controller`` tunes, ``replay`` predicts and
+validates); no library imports it, and the command line only parses its options and calls it.
 
 Runs are sorted by their unit mode: identification runs (``ident_open``/``ident_closed``) give the
 plant, reference runs (``blocked``) the disturbance, stabilized runs the measurement the
@@ -31,7 +34,8 @@ from replay.predict import predict
 from replay.report import RunResult
 from replay.validation import validate_prediction
 
-__all__ = ["NamedLog", "PipelineResult", "classify", "pair_key", "identify_model", "run_pipeline"]
+__all__ = ["NamedLog", "PipelineResult", "classify", "pair_key", "identify_model", "read_named_logs", "run_pipeline",
+           "tune_with_fallback", "write_pipeline_report"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,6 +56,29 @@ class PipelineResult:
     config: Any
     tuning_steps: tuple[str, ...] = ()
     notes: list[str] = field(default_factory=list)
+
+
+def write_pipeline_report(directory: str | Path, result: PipelineResult, *, title: str = "ESU validation report",
+                          progress: Callable[[str], None] | None = None) -> Path:
+    """The report of a :func:`run_pipeline` result (:func:`replay.write_report`, with the run counts and
+    the tuning steps as notes); returns the HTML path."""
+    from replay.report import write_report
+
+    notes = [*result.notes, *(f"tuning: {s}" for s in result.tuning_steps)]
+    return write_report(directory, result.runs, result.model, result.config, title=title,
+                        model_label=result.model_label, notes=notes, progress=progress)
+
+
+def read_named_logs(paths: Sequence[str], progress: Callable[[str], None] | None = None) -> list[NamedLog]:
+    """Read each log (:func:`logging_io.read_log`), named by its path."""
+    from logging_io import read_log
+
+    say = progress or (lambda _m: None)
+    out = []
+    for p in paths:
+        say(f"reading {p}")
+        out.append(NamedLog(str(p), read_log(p)))
+    return out
 
 
 def classify(log: Any) -> str:
