@@ -36,6 +36,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "export": ("esu.cli.cmd_export", "export a controller design (C header for a real-time target)"),
     "replay": ("esu.cli.cmd_replay", "predict the tool's tracking error by replaying logged robot motion"),
     "validate": ("esu.cli.cmd_validate", "identify -> tune -> replay -> compare for a set of logs"),
+    "sweep": ("esu.cli.cmd_sweep", "run a design study (TOML): replays over controller, log and plant axes, Parquet table"),
     "demo": ("esu.cli.cmd_demo", "run the full pipeline on the shipped example datasets"),
 }
 

@@ -1,0 +1,125 @@
+"""Run a study: serially, or on Dask distributed (a LocalCluster of processes, or a scheduler address).
+
+Cases whose part file exists are skipped (resume). The parts are written by the calling process as
+results arrive, each once: a task Dask re-runs after a worker died still delivers one result per
+case, keyed by its case id.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from studies.errors import StudyError
+from studies.evaluate import evaluate_case
+from studies.store import PartStore
+
+__all__ = ["SweepResult", "run_study"]
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """``table`` (one row per case, pandas), ``evaluated`` (cases computed in this call),
+    ``skipped`` (cases already done), ``path`` (the assembled results.parquet)."""
+
+    table: Any
+    evaluated: int
+    skipped: int
+    path: Path
+
+
+def _dask_client(workers: int | None, scheduler: str | None, memory_limit: str) -> tuple[Any, Any]:
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as e:  # pragma: no cover - the sweep extra is missing
+        from esu.core.errors import EsuDependencyError
+
+        raise EsuDependencyError("a parallel sweep needs Dask distributed: pip install 'esu-toolkit[sweep]'") from e
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except OSError as e:
+            raise StudyError(f"cannot connect to the Dask scheduler {scheduler}: {e}; check the address "
+                             "(tcp://host:8786) and that the scheduler runs") from e
+    cluster = LocalCluster(n_workers=int(workers or 1), threads_per_worker=1, processes=True,
+                           memory_limit=memory_limit, dashboard_address=None)
+    return Client(cluster), cluster
+
+
+def run_study(study: Any, out_dir: str | Path, *, workers: int | None = None, scheduler: str | None = None,
+              client: Any = None, memory_limit: str = "1GiB",
+              on_row: Callable[[dict[str, Any]], None] | None = None,
+              progress: Callable[[int, int], None] | None = None,
+              evaluate: Callable[[Any, Any], dict[str, Any]] = evaluate_case) -> SweepResult:
+    """Evaluate every case of ``study`` not yet in ``out_dir`` and assemble the table.
+
+    Parameters
+    ----------
+    study : studies.Study
+    out_dir : path
+        Output directory (``parts/`` and ``results.parquet``); reused to resume.
+    workers : int, optional
+        Start a Dask ``LocalCluster`` of this many worker processes (1 thread each).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``) instead.
+    client : distributed.Client, optional
+        An existing client (e.g. the tests' cluster); not closed here.
+    memory_limit : str
+        Per-worker memory limit of the local cluster.
+    on_row : callable, optional
+        Called with each finished row after its part is written (an exception stops the study;
+        the parts written so far stay).
+    progress : callable, optional
+        ``progress(done, total)`` after each case.
+    evaluate : callable
+        ``evaluate(study, case) -> row``; the default :func:`studies.evaluate_case`.
+    """
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise StudyError(f"workers must be an integer >= 1; found {workers!r}")
+    store = PartStore(out_dir)
+    cases = study.cases()
+    done_ids = store.done(cases)
+    todo = [c for c in cases if c.case_id not in done_ids]
+    total, n_done = len(cases), len(cases) - len(todo)
+    evaluated = 0
+
+    def finish(row: dict[str, Any]) -> None:
+        nonlocal evaluated, n_done
+        store.write(row)
+        evaluated += 1
+        n_done += 1
+        if progress is not None:
+            progress(n_done, total)
+        if on_row is not None:
+            on_row(row)
+
+    if todo and (workers or scheduler or client):
+        own_client, cluster = (client, None) if client is not None else _dask_client(workers, scheduler, memory_limit)
+        try:
+            from distributed import as_completed
+
+            remote_study = own_client.scatter(study, broadcast=True)
+            futures = [own_client.submit(evaluate, remote_study, c, key=f"esu-case-{c.case_id}", pure=False)
+                       for c in todo]
+            try:
+                for fut in as_completed(futures):
+                    finish(fut.result())
+            finally:
+                for f in futures:
+                    f.cancel()
+        finally:
+            if client is None:
+                own_client.close()
+                if cluster is not None:
+                    cluster.close()
+    else:
+        for c in todo:
+            finish(evaluate(study, c))
+    table = store.table(cases)
+    path = store.root / "results.parquet"
+    if len(table):
+        tmp = path.with_suffix(".tmp")
+        table.to_parquet(tmp, index=False)
+        tmp.replace(path)
+    return SweepResult(table, evaluated, total - len(todo), path)
