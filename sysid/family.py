@@ -194,10 +194,10 @@ def family_response_jac(st: Structure, theta: np.ndarray, f_hz: np.ndarray, dt: 
     """Exact ZOH sampled response of the member ``(st, theta)`` at ``f_hz`` and ``dH/dtheta``."""
     theta = np.asarray(theta, dtype=float)
     P, dP, Z, dZ, g, dlg = _roots_and_derivatives(st, theta)
-    H, dH, dx = zoh_response(P, Z, g, f_hz, dt, float(theta[-1]), dpoles=dP, dzeros=dZ, dlngain=dlg, jac=jac)
+    H, J = zoh_response(P, Z, g, f_hz, dt, float(theta[-1]), dpoles=dP, dzeros=dZ, dlngain=dlg, jac=jac)
     if not jac:
         return H, None
-    return H, np.column_stack([dH, dx])
+    return H, J
 
 
 @dataclass(frozen=True, eq=False)

@@ -67,13 +67,15 @@ def foreign_data(truth: FamilyModel, band_hz: tuple[float, float], kind: str, rn
                  duration_s: float | None = None, noise_fraction: float | None = None):
     """Input, noisy output and the excitation description (``None`` unless periodic).
 
-    The record holds about 400 periods of the lowest mode (at least 8 s); the noise is white with a
+    The record holds about 200 periods of the lowest mode (at least 4 s, at most 3000 lines of
+    ``1 / T`` in the excited band: the LPM FRF keeps every line); the noise is white with a
     standard deviation of ``noise_fraction`` (default drawn in 1-10 %) of the noise-free output's.
     """
     fs = truth.fs_hz
     f1 = truth.modes[0, 0]
-    T = duration_s if duration_s is not None else max(8.0, 400.0 / f1)
     lo, hi = band_hz[0] * 0.8, min(band_hz[1] * 1.2, 0.45 * fs)
+    # about 200 periods of the lowest mode, at most ~3000 record lines in the excited band
+    T = duration_s if duration_s is not None else min(max(4.0, 200.0 / f1), 3000.0 / (hi - lo))
     if kind == "white":
         u, desc = rng.standard_normal(int(T * fs)), None
     elif kind == "sweep":
@@ -81,7 +83,7 @@ def foreign_data(truth: FamilyModel, band_hz: tuple[float, float], kind: str, rn
         u, desc = e.signal, None
     elif kind == "multisine":
         period = max(20.0 / band_hz[0], 0.25)
-        n_per = max(4, int(T / period))
+        n_per = max(6, int(T / period))
         e = multisine(fs, period, n_per, lo, hi, phase="random", rng=rng)
         u, desc = e.signal / np.std(e.signal), e.description
     else:

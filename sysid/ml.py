@@ -35,6 +35,7 @@ iterations).
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 
@@ -44,7 +45,7 @@ import scipy.optimize
 from sysid.errors import SysidError
 from sysid.frf import Frf
 from sysid.model import DofModel, PlatformMode, RobotPair
-from sysid.zoh import section_roots, zoh_response
+from sysid.zoh import zoh_response
 
 __all__ = ["MlFit", "MlSolution", "ml_fit", "ml_solve", "model_response", "model_response_jac", "pack", "label_pairs"]
 
@@ -182,33 +183,37 @@ def model_response_jac(theta: np.ndarray, f_hz: np.ndarray, dt: float, *, jac: b
     theta = np.concatenate([np.clip(theta[:-1], -40.0, 40.0), theta[-1:]])  # trial steps may wander far
     n_pairs = (theta.size - 4) // 4
     q = theta.size - 1
-    pole_cols = [1] + [3 + 4 * k for k in range(n_pairs)]
-    zero_cols = [5 + 4 * k for k in range(n_pairs)]
+    pole_cols = np.array([1] + [3 + 4 * k for k in range(n_pairs)])
+    zero_cols = np.array([5 + 4 * k for k in range(n_pairs)], dtype=int)
     dlg = np.zeros(q)
     dlg[0] = 1.0
+    dlg[pole_cols] = 2.0
+    dlg[zero_cols] = -2.0
 
-    def roots(cols: list[int], sign: float) -> tuple[np.ndarray, np.ndarray]:
-        rs, ds = [], []
-        for c in cols:
-            z = math.exp(theta[c + 1])
-            r, d_lnf, d_z = section_roots(math.exp(theta[c]), z)
-            dd = np.zeros((2, q), complex)
-            dd[:, c], dd[:, c + 1] = d_lnf, z * d_z
-            dlg[c] = 2.0 * sign
-            rs.append(r)
-            ds.append(dd)
-        if not rs:
-            return np.zeros(0, complex), np.zeros((0, q), complex)
-        return np.concatenate(rs), np.vstack(ds)
+    def roots(cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # scalar math per section (a handful of sections: numpy's per-call overhead would dominate)
+        r = np.empty(2 * cols.size, complex)
+        dd = np.zeros((2 * cols.size, q), complex)
+        for i, c in enumerate(cols):
+            w, z = TWO_PI * math.exp(theta[c]), math.exp(theta[c + 1])
+            if abs(z - 1.0) < 1e-5:
+                z = 1.0 - 1e-5
+            sq = cmath.sqrt(z * z - 1.0)
+            a, b = w * (-z + sq), w * (-z - sq)
+            r[2 * i], r[2 * i + 1] = a, b
+            dd[2 * i, c], dd[2 * i + 1, c] = a, b
+            dq = z / sq
+            dd[2 * i, c + 1], dd[2 * i + 1, c + 1] = z * w * (-1.0 + dq), z * w * (-1.0 - dq)
+        return r, dd
 
-    p, dp = roots(pole_cols, 1.0)
-    z, dz = roots(zero_cols, -1.0)
-    g = math.exp(theta[0] + 2.0 * sum(theta[c] for c in pole_cols) - 2.0 * sum(theta[c] for c in zero_cols)) \
-        * TWO_PI ** (2 * (len(pole_cols) - len(zero_cols)))
-    H, dH, dx = zoh_response(p, z, g, f_hz, dt, float(theta[-1]), dpoles=dp, dzeros=dz, dlngain=dlg, jac=jac)
+    p, dp = roots(pole_cols)
+    z, dz = roots(zero_cols)
+    g = math.exp(theta[0] + 2.0 * float(np.sum(theta[pole_cols])) - 2.0 * float(np.sum(theta[zero_cols]))) \
+        * TWO_PI ** (2 * (pole_cols.size - zero_cols.size))
+    H, J = zoh_response(p, z, g, f_hz, dt, float(theta[-1]), dpoles=dp, dzeros=dz, dlngain=dlg, jac=jac)
     if not jac:
         return H, None
-    return H, np.column_stack([dH, dx])
+    return H, J
 
 
 def label_pairs(poles: list[tuple[float, float]], zeros: list[tuple[float, float]]) -> int:
@@ -358,9 +363,20 @@ def ml_solve(frf: Frf, response_jac, th0: np.ndarray, lo: np.ndarray, hi: np.nda
     student = not math.isinf(nu)
     t_mode = [student]  # the t objective (switched off for the Gaussian pre-fit)
 
+    last: dict = {}
+
     def whitened(x: np.ndarray, jac: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        # e_k = (M_k - H_k) sqrt(2) / s_k: real and imaginary parts of unit variance, r_k = |e_k|^2
-        P, dP = response_jac(full(x), f, jac)
+        # e_k = (M_k - H_k) sqrt(2) / s_k: real and imaginary parts of unit variance, r_k = |e_k|^2.
+        # The Jacobian is computed with every residual and kept for the jac call at the same x
+        # (least_squares asks for both at each accepted point; the response shares most of the work)
+        key = x.tobytes()
+        if last.get("key") == key:
+            P, dP = last["P"]
+        else:
+            P, dP = response_jac(full(x), f, True)
+            last.update(key=key, P=(P, dP))
+        if not jac:
+            dP = None
         M = P if Kf is None else P / (1.0 - P * Kf)
         if dP is not None and Kf is not None:
             dP = dP / ((1.0 - P * Kf) ** 2)[:, None]

@@ -118,7 +118,7 @@ def _frf(u, y, fs_hz, excitation, r, band_hz, estimator, nperseg) -> Frf:
         P = u.size // N
         if P < 3:
             raise SysidError(f"a periodic FRF needs at least 3 periods (one dropped as transient); found {P}")
-        return frf_periodic(u[N : P * N], y[N : P * N], fs_hz, N, lines=desc.get("lines"))
+        return frf_periodic(u[: P * N], y[: P * N], fs_hz, N, lines=desc.get("lines"), discard_periods=1)
     if r is not None:
         # two-stage local polynomial FRF: G = G_ry / G_ru (the feedback of the noise into u is not in
         # G_ru's or G_ry's input r); first-order variance of the ratio, the two errors taken independent

@@ -61,23 +61,30 @@ def section_roots(f_hz: float, zeta: float) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def _residues(poles: np.ndarray, zeros: np.ndarray, gain: complex, dpoles: np.ndarray, dzeros: np.ndarray,
-              dlngain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              dlngain: np.ndarray, jac: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Residues ``r_i = g prod_m (p_i - z_m) / prod_{j != i} (p_i - p_j)`` and ``dr_i / dtheta``."""
-    n, q = poles.size, dlngain.size
+    n = poles.size
     dp_diff = poles[:, None] - poles[None, :]
-    np.fill_diagonal(dp_diff, 1.0)
+    dp_diff[np.diag_indices(n)] = 1.0
     den = np.prod(dp_diff, axis=1)
-    pz = poles[:, None] - zeros[None, :] if zeros.size else np.ones((n, 0), complex)
-    num = np.prod(pz, axis=1) if zeros.size else np.ones(n, complex)
+    pz = poles[:, None] - zeros[None, :]
+    num = np.prod(pz, axis=1)
     r = gain * num / den
-    # d num_i = sum_m (dp_i - dz_m) prod_{m' != m} (p_i - z_m')   (no division: a zero on a pole is fine)
-    dnum = np.zeros((n, q), complex)
-    for m in range(zeros.size):
-        others = np.prod(np.delete(pz, m, axis=1), axis=1) if zeros.size > 1 else np.ones(n, complex)
-        dnum += others[:, None] * (dpoles - dzeros[m][None, :])
+    if not jac:
+        return r, None
+    if np.all(pz != 0):
+        # d num_i = num_i sum_m (dp_i - dz_m) / (p_i - z_m)
+        ipz = 1.0 / pz
+        dnum = num[:, None] * (ipz.sum(axis=1)[:, None] * dpoles - ipz @ dzeros)
+    else:
+        # a zero exactly on a pole: the product rule without division
+        dnum = np.zeros((n, dlngain.size), complex)
+        for m in range(zeros.size):
+            others = np.prod(np.delete(pz, m, axis=1), axis=1)
+            dnum += others[:, None] * (dpoles - dzeros[m][None, :])
     # d ln den_i = sum_{j != i} (dp_i - dp_j) / (p_i - p_j)
     inv = 1.0 / dp_diff
-    np.fill_diagonal(inv, 0.0)
+    inv[np.diag_indices(n)] = 0.0
     dlnden = inv.sum(axis=1)[:, None] * dpoles - inv @ dpoles
     dr = gain * (dnum - num[:, None] * dlnden) / den[:, None] + r[:, None] * dlngain[None, :]
     return r, dr
@@ -85,7 +92,7 @@ def _residues(poles: np.ndarray, zeros: np.ndarray, gain: complex, dpoles: np.nd
 
 def zoh_response(poles: np.ndarray, zeros: np.ndarray, gain: float, f_hz: np.ndarray, dt: float,
                  delay_samples: float, *, dpoles: np.ndarray | None = None, dzeros: np.ndarray | None = None,
-                 dlngain: np.ndarray | None = None, jac: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+                 dlngain: np.ndarray | None = None, jac: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Exact ZOH sampled response of ``g prod (s - z_m) / prod (s - p_i)`` delayed by ``delay_samples``.
 
     Parameters
@@ -113,10 +120,8 @@ def zoh_response(poles: np.ndarray, zeros: np.ndarray, gain: float, f_hz: np.nda
     Returns
     -------
     H : ndarray of complex, shape (n_f,)
-    dH : ndarray of complex, shape (n_f, q) or None
-        ``dH / dtheta``.
-    dH_dx : ndarray of complex, shape (n_f,) or None
-        ``dH / d delay_samples``.
+    J : ndarray of complex, shape (n_f, q + 1) or None
+        ``dH / dtheta`` and, in the last column, ``dH / d delay_samples``.
     """
     poles = np.asarray(poles, dtype=complex)
     zeros = np.asarray(zeros, dtype=complex)
@@ -130,45 +135,73 @@ def zoh_response(poles: np.ndarray, zeros: np.ndarray, gain: float, f_hz: np.nda
         return _zoh(poles, zeros, gain, f_hz, dt, delay_samples, dpoles, dzeros, dlg, q, n, m, jac)
 
 
+_ZINV_CACHE: dict = {}
+
+
+def _zinv(f_hz: np.ndarray, dt: float) -> np.ndarray:
+    """``exp(-j 2 pi f dt)``, cached for the last few line sets (a fit evaluates the same lines often)."""
+    f = np.asarray(f_hz, dtype=float)
+    key = (f.size, float(f[0]) if f.size else 0.0, float(f[-1]) if f.size else 0.0, hash(f.tobytes()), dt)
+    z = _ZINV_CACHE.get(key)
+    if z is None:
+        if len(_ZINV_CACHE) > 32:
+            _ZINV_CACHE.clear()
+        z = np.exp(-1j * TWO_PI * f * dt)
+        _ZINV_CACHE[key] = z
+    return z
+
+
 def _zoh(poles, zeros, gain, f_hz, dt, delay_samples, dpoles, dzeros, dlg, q, n, m, jac):
-    r, dr = _residues(poles, zeros, complex(gain), dpoles, dzeros, dlg)
+    r, dr = _residues(poles, zeros, complex(gain), dpoles, dzeros, dlg, jac)
     D = complex(gain) if m == n else 0.0
     d = math.floor(delay_samples)
     eps = float(delay_samples - d)
-    zinv = np.exp(-1j * TWO_PI * np.asarray(f_hz, dtype=float) * dt)
+    zinv = _zinv(f_hz, dt)
     z1 = zinv ** (d + 1)
-    zd = zinv**d
     # a pole at the origin (an integrator r0 / s): step response r0 (t - tau), giving
     # H0 = r0 T z^-(d+1) (z^-1 / (1 - z^-1) + 1 - eps)
     origin = poles == 0
-    H0 = np.zeros(zinv.size, complex)
-    dH0 = np.zeros((zinv.size, q), complex)
-    dH0_dx = np.zeros(zinv.size, complex)
+    integ = r0 = None
     if np.any(origin):
         integ = zinv / (1.0 - zinv) + 1.0 - eps
-        r0, dr0 = r[origin].sum(), dr[origin].sum(axis=0)
-        H0 = r0 * dt * z1 * integ
-        dH0 = (dt * z1 * integ)[:, None] * dr0[None, :]
-        dH0_dx = -r0 * dt * z1
+        r0 = r[origin].sum()
+        dr0 = dr[origin].sum(axis=0) if jac else None
+        if jac:
+            dr = dr[~origin]
         keep = ~origin
-        poles, r, dr, dpoles = poles[keep], r[keep], dr[keep], dpoles[keep]
+        poles, r, dpoles = poles[keep], r[keep], dpoles[keep]
     lam = np.exp(poles * dt)
     ex = np.exp(poles * dt * (1.0 - eps))
     rp = r / poles
     c = rp * ex
     S0 = -np.sum(rp)
-    G = 1.0 / (1.0 - lam[None, :] * zinv[:, None])
+    G = 1.0 / (1.0 - np.multiply.outer(zinv, lam))
     B = (1.0 - zinv)[:, None] * G
-    H = z1 * (S0 + B @ c) + D * ((1.0 - eps) * zd + eps * z1) + H0
+    inner = S0 + B @ c
+    if integ is not None:
+        inner = inner + r0 * dt * integ
+    H = z1 * inner
+    if m == n:
+        zd = z1 / zinv
+        H = H + D * ((1.0 - eps) * zd + eps * z1)
     if not jac:
-        return H, None, None
+        return H, None
     drp = dr / poles[:, None] - (rp / poles)[:, None] * dpoles
     dS0 = -drp.sum(axis=0)
     dc = ex[:, None] * drp + (c * dt * (1.0 - eps))[:, None] * dpoles
-    dlam = (lam * dt)[:, None] * dpoles
-    L = B * G * zinv[:, None] * c[None, :]  # dB_i / d lambda_i * c_i
-    dH = z1[:, None] * (dS0[None, :] + B @ dc + L @ dlam) + dH0
+    # dB_i / d lambda_i = B_i G_i z^-1: one product [B, B G z^-1] @ [dc; c dlam] (+ the delay column)
+    W = np.empty((poles.size * 2, q + 1), complex)
+    W[: poles.size, :q] = dc
+    W[poles.size :, :q] = (c * lam * dt)[:, None] * dpoles
+    W[: poles.size, q] = -c * poles * dt
+    W[poles.size :, q] = 0.0
+    J = np.hstack([B, B * G * zinv[:, None]]) @ W
+    J[:, :q] += dS0[None, :]
+    if integ is not None:
+        J[:, :q] += (dt * integ)[:, None] * dr0[None, :]
+        J[:, q] -= r0 * dt
+    J *= z1[:, None]
     if m == n:
-        dH = dH + (((1.0 - eps) * zd + eps * z1) * D)[:, None] * dlg[None, :]
-    dH_dx = z1 * (B @ (-c * poles * dt)) + D * (z1 - zd) + dH0_dx
-    return H, dH, dH_dx
+        J[:, :q] += (((1.0 - eps) * zd + eps * z1) * D)[:, None] * dlg[None, :]
+        J[:, q] += D * (z1 - zd)
+    return H, J

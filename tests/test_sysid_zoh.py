@@ -52,7 +52,7 @@ def test_biproper_and_real_pole_zoh_matches_scipy_cont2discrete():
     for nd in (0, 3):
         _, Hd = scipy.signal.freqz(bd.ravel(), ad, worN=2 * np.pi * F / FS)
         Hd = Hd * np.exp(-2j * np.pi * F / FS * nd)
-        H, _, _ = zoh_response(poles, zeros, g, F, 1 / FS, float(nd), jac=False)
+        H, _ = zoh_response(poles, zeros, g, F, 1 / FS, float(nd), jac=False)
         assert np.max(np.abs(H - Hd) / np.abs(Hd)) < 1e-8
 
 
