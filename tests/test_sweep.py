@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from esu.errors import EsuError
-from studies import StudyFileError, evaluate_case, load_study, parse_study, run_study
+from esu.workflows.sweep import StudyFileError, evaluate_case, load_study, parse_study, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "datasets" / "data"

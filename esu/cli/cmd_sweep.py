@@ -25,8 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from esu.cli._common import progress
-    from studies import load_study, run_study
-    from studies.errors import StudyError
+    from esu.workflows.sweep import load_study, run_study
+    from esu.workflows.sweep.errors import StudyError
 
     if args.workers is not None and args.workers < 1:
         raise StudyError(f"--workers must be >= 1; found {args.workers}")

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from studies.errors import StudyError
-from studies.evaluate import evaluate_case
-from studies.store import PartStore
+from esu.workflows.sweep.errors import StudyError
+from esu.workflows.sweep.evaluate import evaluate_case
+from esu.workflows.sweep.store import PartStore
 
 __all__ = ["SweepResult", "run_study"]
 
@@ -56,7 +56,7 @@ def run_study(study: Any, out_dir: str | Path, *, workers: int | None = None, sc
 
     Parameters
     ----------
-    study : studies.Study
+    study : esu.workflows.sweep.Study
     out_dir : path
         Output directory (``parts/`` and ``results.parquet``); reused to resume.
     workers : int, optional
@@ -73,7 +73,7 @@ def run_study(study: Any, out_dir: str | Path, *, workers: int | None = None, sc
     progress : callable, optional
         ``progress(done, total)`` after each case.
     evaluate : callable
-        ``evaluate(study, case) -> row``; the default :func:`studies.evaluate_case`.
+        ``evaluate(study, case) -> row``; the default :func:`esu.workflows.sweep.evaluate_case`.
     """
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise StudyError(f"workers must be an integer >= 1; found {workers!r}")

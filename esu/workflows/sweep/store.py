@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from studies.errors import StudyError
+from esu.workflows.sweep.errors import StudyError
 
 __all__ = ["PartStore"]
 

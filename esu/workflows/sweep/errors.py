@@ -1,4 +1,4 @@
-"""Errors of the studies package (each also inherits the matching builtin)."""
+"""Errors of the sweep workflow (each also inherits the matching builtin)."""
 
 from __future__ import annotations
 

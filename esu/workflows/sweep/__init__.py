@@ -11,10 +11,10 @@ Typical use::
     result.table                                       # pandas.DataFrame, one row per case
 """
 
-from studies.errors import StudyError, StudyFileError
-from studies.evaluate import evaluate_case
-from studies.run import SweepResult, run_study
-from studies.study import AXIS_KINDS, Axis, Case, Study, load_study, parse_study
+from esu.workflows.sweep.errors import StudyError, StudyFileError
+from esu.workflows.sweep.evaluate import evaluate_case
+from esu.workflows.sweep.run import SweepResult, run_study
+from esu.workflows.sweep.study import AXIS_KINDS, Axis, Case, Study, load_study, parse_study
 
 __all__ = [
     "AXIS_KINDS",

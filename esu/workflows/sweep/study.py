@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from studies.errors import StudyFileError
+from esu.workflows.sweep.errors import StudyFileError
 
 __all__ = ["AXIS_KINDS", "Axis", "Case", "Study", "load_study", "parse_study"]
 
@@ -194,7 +194,7 @@ def _sha256_file(path: Path) -> str:
 
 def _check_reference(ctx: _Ctx, key: str, path: Path) -> None:
     from logging_io import read_log
-    from replay.pipeline import classify
+    from esu.workflows.validate import classify
 
     try:
         log = read_log(path)
