@@ -13,6 +13,7 @@ Typical use::
 
 from esu.workflows.sweep.errors import StudyError, StudyFileError
 from esu.workflows.sweep.evaluate import evaluate_case
+from esu.workflows.sweep.robustness import robustness_figure, robustness_map
 from esu.workflows.sweep.run import SweepResult, run_study
 from esu.workflows.sweep.study import AXIS_KINDS, Axis, Case, Study, load_study, parse_study
 
@@ -26,6 +27,8 @@ __all__ = [
     "SweepResult",
     "evaluate_case",
     "load_study",
+    "robustness_figure",
+    "robustness_map",
     "parse_study",
     "run_study",
 ]
