@@ -9,6 +9,7 @@ from sysid.closed_loop import frf_indirect, frf_indirect_periodic, frf_two_stage
 from sysid.coordinates import currents_to_dof_forces, dof_forces_to_currents, sensors_to_dof
 from sysid.errors import ModelError, SysidError, SysidWarning
 from sysid.excitation import Excitation, log_chirp, multisine, prbs, scale_to_limits
+from sysid.family import FamilyModel, Structure
 from sysid.frf import Frf, frf_periodic, frf_welch, frf_welch_matrix, transient_periods
 from sysid.identify import DofIdentifier
 from sysid.lpm import frf_lpm
@@ -25,6 +26,7 @@ from sysid.model import (
 )
 from sysid.plant_id import PlantIdentifier, coupling_warning, dof_signals, identify_log, summary
 from sysid.rational import RationalFit, sk_fit
+from sysid.siso import SisoResult, identify_siso
 from sysid.stabilization import StabilizationDiagram, stabilization_diagram
 from sysid.validation import Validation, simulate_dof, validate
 from sysid.windows import WindowResult, identify_windows, track_table
@@ -35,6 +37,7 @@ __all__ = [
     "DofIdentifier",
     "DofModel",
     "Excitation",
+    "FamilyModel",
     "Frf",
     "MlFit",
     "ModelError",
@@ -44,8 +47,10 @@ __all__ = [
     "Provenance",
     "RationalFit",
     "RobotPair",
+    "SisoResult",
     "StabilizationDiagram",
     "StateSpaceArrays",
+    "Structure",
     "SysidError",
     "SysidWarning",
     "Validation",
@@ -63,6 +68,7 @@ __all__ = [
     "frf_welch",
     "frf_welch_matrix",
     "identify",
+    "identify_siso",
     "identify_log",
     "identify_windows",
     "log_chirp",
