@@ -114,8 +114,13 @@ def run_study(study: Any, out_dir: str | Path, *, workers: int | None = None, sc
                 if cluster is not None:
                     cluster.close()
     else:
-        for c in todo:
-            finish(evaluate(study, c))
+        # one BLAS thread, as Dask's workers run: the small dense solves of the margins and the Kalman
+        # fit gain nothing from threads, and on a loaded 2-core machine 2 threads made a case ~6x slower
+        from sysid.identify import single_thread_blas
+
+        with single_thread_blas():
+            for c in todo:
+                finish(evaluate(study, c))
     table = store.table(cases)
     path = store.root / "results.parquet"
     if len(table):
