@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from esu.core.text import mpl_literal
+
 from datasets.errors import DatasetError
 from esu.core.rigconfig import rig_config
 
@@ -59,7 +61,7 @@ def plot_log(log: Any, *, title: str | None = None):
     if "e_tau" in tr:
         tt = tr["t_truth"]
         ax[0].plot(tt, -tr["flange_tau"] * 1e6, color="tab:orange", lw=0.8, label="flange (springs blocked): -flange_tau")
-        ax[0].plot(tt, tr["e_tau"] * 1e6, color="tab:blue", lw=0.8, label=f"true tool error e_tau ({mode})")
+        ax[0].plot(tt, tr["e_tau"] * 1e6, color="tab:blue", lw=0.8, label=mpl_literal(f"true tool error e_tau ({mode})"))
         ax[1].plot(tt, -tr["flange_phi"] * half_d * 1e6, color="tab:orange", lw=0.8, label="flange: -flange_phi d/2")
         ax[1].plot(tt, tr["e_phi"] * half_d * 1e6, color="tab:blue", lw=0.8, label="true e_phi d/2")
         peak = np.max(np.abs(tr["e_tau"])) * 1e6
@@ -80,6 +82,6 @@ def plot_log(log: Any, *, title: str | None = None):
     for a in ax[:3]:
         a.legend(loc="upper right", fontsize=8)
         a.grid(True, alpha=0.3)
-    fig.suptitle(title or f"{log.config.get('scenario', log.path)}")
+    fig.suptitle(mpl_literal(title or f"{log.config.get('scenario', log.path)}"))
     fig.tight_layout()
     return fig

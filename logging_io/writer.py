@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import stat
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 import numpy as np
 
@@ -62,7 +64,8 @@ def _open_exclusive(path: Path) -> Any:
                 f"log file {path} is being written by another LogWriter or recorder (it holds the file's lock); "
                 "expected a path nobody writes to. Close the other writer first or write to another file."
             ) from None
-    os.ftruncate(fd, 0)
+    if stat.S_ISREG(os.fstat(fd).st_mode):  # not a device such as /dev/stdout (cannot be truncated)
+        os.ftruncate(fd, 0)
     return os.fdopen(fd, "wb")
 
 
@@ -134,6 +137,7 @@ class LogWriter:
         self._last_key: dict[str, int] = {}
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # (order key, records) per write call
         self._finished = False
+        self._failed = False  # a write failed: close() then only closes the file
         self._bulk = False
         self._pending_bytes = 0
 
@@ -166,25 +170,59 @@ class LogWriter:
         config_record = encode_record(cfg)
         truth_record = None if self.truth is None else encode_record(self.truth)
         self._file = _open_exclusive(Path(self.path))
-        self._writer = McapFileWriter(self._file, profile=PROFILE, library=_LIBRARY, zstd_level=self.zstd_level)
-        self._writer.add_metadata(CONFIG_RECORD, config_record)
-        if truth_record is not None:
-            self._writer.add_metadata(TRUTH_RECORD, truth_record)
-        self._file.flush()
+        with self._write_errors():
+            self._writer = McapFileWriter(self._file, profile=PROFILE, library=_LIBRARY, zstd_level=self.zstd_level)
+            self._writer.add_metadata(CONFIG_RECORD, config_record)
+            if truth_record is not None:
+                self._writer.add_metadata(TRUTH_RECORD, truth_record)
+            self._file.flush()
         return self
 
     def close(self) -> None:
-        """Write everything pending, the summary and the footer, and close the file."""
+        """Write everything pending, the summary and the footer, and close the file.
+
+        A failed write (disk full, ...) raises one :class:`LogFileError`; after one, ``close()``
+        only closes the file (it does not raise again and hide the first error). What reached
+        the disk reads back with ``read_log(path)`` (salvage), minus the data not written.
+        """
         if self._writer is None or self._finished:
             return
         self._finished = True
+        if self._failed:
+            self._close_file()
+            return
         try:
-            self._flush(everything=True)
-        finally:
-            try:
+            with self._write_errors():
+                self._flush(everything=True)
                 self._writer.finish()
-            finally:  # also when finishing fails (a full disk): release the file and its lock
                 self._file.close()
+        finally:  # whatever failed: release the file and its lock
+            if not self._file.closed:
+                self._close_file()
+
+    @contextlib.contextmanager
+    def _write_errors(self) -> Iterator[None]:
+        """An ``OSError`` while writing becomes a :class:`LogFileError` and leaves the writer closed."""
+        try:
+            yield
+        except LogFileError:
+            raise
+        except OSError as exc:
+            self._failed = self._finished = True
+            self._close_file()
+            error = LogFileError(
+                f"cannot write log file {self.path}: {exc.strerror or exc}. Free space or choose another disk; "
+                "the part already written can be read with read_log (salvage)."
+            )
+            error.errno = exc.errno  # callers tell a full disk (ENOSPC, EFBIG) by it; the message stays as is
+            raise error from None
+
+    def _close_file(self) -> None:
+        """Close the file, ignoring a second error of the buffered flush (the first was raised)."""
+        try:
+            self._file.close()
+        except OSError:
+            pass
 
     def flush(self) -> None:
         """Write everything pending now, in time order, as chunks, and flush the file.
@@ -194,8 +232,9 @@ class LogWriter:
         """
         if self._writer is None or self._finished:
             raise LogFileError(f"LogWriter for {self.path} is not open; call open() first.")
-        self._flush(everything=True)
-        self._file.flush()
+        with self._write_errors():
+            self._flush(everything=True)
+            self._file.flush()
 
     def write_metadata(self, name: str, record: Mapping[str, Any]) -> None:
         """Write a metadata record ``{"json": ...}`` now (e.g. a recorder's statistics before ``close()``).
@@ -206,8 +245,9 @@ class LogWriter:
             raise LogFileError(f"LogWriter for {self.path} is not open; call open() first.")
         if name in (CONFIG_RECORD, TRUTH_RECORD):
             raise LogArgumentError(f"metadata name {name!r} is written by open(); expected another name")
-        self._writer.add_metadata(name, encode_record(record))
-        self._file.flush()
+        with self._write_errors():
+            self._writer.add_metadata(name, encode_record(record))
+            self._file.flush()
 
     # ------------------------------------------------------------------ writing
     def write_stabilizer(self, frame: Any) -> None:
@@ -272,7 +312,8 @@ class LogWriter:
         newest = max(int(k[-1]) for k, _ in self._pending)
         oldest = min(int(k[0]) for k, _ in self._pending)
         if (not self._bulk and newest - oldest >= interval_ns) or self._pending_bytes > self.max_pending_bytes:
-            self._flush(everything=False)
+            with self._write_errors():
+                self._flush(everything=False)
 
     def _flush(self, everything: bool) -> None:
         """Write pending messages in time order as chunks (all, or those older than newest - interval)."""

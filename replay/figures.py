@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from esu.core.dofs import DOFS
+from esu.core.text import mpl_literal
 from replay.metrics import fmt_num
 from replay.predict import Prediction
 from replay.uncertainty import draw_dof, n_parameters
@@ -93,7 +94,7 @@ def error_time_figure(p: Prediction, v: Validation | None = None, limit_um: floa
     ax.plot(*env(dist.t, -dist.d[:, 0] * 1e6), color="0.45", lw=0.8, label="unstabilized (robot motion at the tool)")
     ax.set_ylabel("e_tau [µm]")
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(title or "tool error without and with stabilization", fontsize=10)
+    ax.set_title(mpl_literal(title) or "tool error without and with stabilization", fontsize=10)
     ax = axes[1]
     if v is not None and v.e_truth is not None:
         ax.plot(*env(v.t_measured[: v.e_truth.size], v.e_truth * 1e6), color="k", lw=0.5, alpha=0.7,
@@ -150,7 +151,7 @@ def spectra_figure(p: Prediction, v: Validation | None = None, title: str = ""):
             ax.loglog(f, np.sqrt(psd) * 1e6, color="k", lw=0.8, label="measured truth")
     ax.set_xlabel("f [Hz]")
     ax.set_ylabel("ASD of e_tau [µm/√Hz] (log-binned)")
-    ax.set_title(title or "spectra of the tool error")
+    ax.set_title(mpl_literal(title) or "spectra of the tool error")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return fig
@@ -170,7 +171,7 @@ def bode_figure(model: Any, config: Any, title: str = ""):
     a1.loglog(f, np.abs(r.S), color="tab:red", lw=0.8, label="sensitivity S")
     a1.set_ylabel("magnitude")
     a1.legend(fontsize=8)
-    a1.set_title(title or "loop of the translational DOF (cf. paper Fig. 4)")
+    a1.set_title(mpl_literal(title) or "loop of the translational DOF (cf. paper Fig. 4)")
     a2.semilogx(f, np.degrees(np.unwrap(np.angle(r.G))), color="tab:blue", lw=1.0, label="G")
     a2.semilogx(f, np.degrees(np.unwrap(np.angle(r.P))), color="0.5", lw=0.9, label="P")
     a2.set_ylabel("phase [deg]")
@@ -205,6 +206,6 @@ def model_figure(model: Any, label: str = "", n_draws: int = 30, seed: int = 0):
         ax.set_xlabel("f [Hz]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(label or "plant model")
+    fig.suptitle(mpl_literal(label) or "plant model")
     fig.tight_layout()
     return fig

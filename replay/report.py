@@ -5,17 +5,18 @@ Every string that comes from a log, a model or a configuration is HTML-escaped.
 
 from __future__ import annotations
 
-import base64
 import datetime as _dt
 import html
-import io
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from esu.core.dofs import DOFS
+from esu.core.report_html import CSS as _CSS
+from esu.core.report_html import png as _png_data
+from esu.core.report_html import slug as _slug
+from esu.core.report_html import table as _table
 from replay.errors import ReplayError
 from replay.metrics import fmt_num
 from replay.figures import bode_figure, error_time_figure, headline, model_figure, spectra_figure
@@ -111,32 +112,14 @@ def limits_text(p: Prediction) -> str:
     return text
 
 
-def _slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "run"
-
-
 def _png(fig: Any, path: Path) -> str:
+    """Write ``fig`` (a pyplot figure) to ``path``, close it, return the base64 PNG."""
     import matplotlib.pyplot as plt
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=90, pil_kwargs={"compress_level": 1})
-    plt.close(fig)
-    data = buf.getvalue()
-    path.write_bytes(data)
-    return base64.b64encode(data).decode("ascii")
-
-
-def _table(head: Sequence[str], rows: Sequence[Sequence[str]], cls: str = "") -> str:
-    e = html.escape
-    out = [f'<table class="{e(cls)}"><tr>' + "".join(f"<th>{e(h)}</th>" for h in head) + "</tr>"]
-    for row in rows:
-        cells = []
-        for c in row:
-            klass = ' class="fail"' if c == "fail" else (' class="pass"' if c == "pass" else "")
-            cells.append(f"<td{klass}>{e(c)}</td>")
-        out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</table>")
-    return "\n".join(out)
+    try:
+        return _png_data(fig, path)
+    finally:
+        plt.close(fig)
 
 
 def _pm(v: float, s: float, fmt: str = ".4g") -> str:
@@ -162,18 +145,6 @@ def _controller_rows(config: Any) -> list[list[str]]:
         p = config.dof(name)
         rows.append([name, f"{p.kp:.5g}", f"{p.ki:.5g}", f"{p.g:.5g}", f"{p.omega_c / (2 * math.pi):.2f}", f"{p.zeta_c:.3g}"])
     return rows
-
-
-_CSS = """
-body{font-family:system-ui,sans-serif;margin:2em;max-width:1200px;color:#222}
-table{border-collapse:collapse;margin:1em 0;font-size:13px}
-th,td{border:1px solid #bbb;padding:3px 7px;text-align:right}
-th{background:#eee} td:first-child{text-align:left}
-td.pass{background:#d6f5d6;font-weight:bold} td.fail{background:#f7d0d0;font-weight:bold}
-img{max-width:100%;border:1px solid #ddd;margin:0.5em 0}
-.note{color:#555;font-size:13px}
-ul.headline li{font-weight:bold;margin:0.3em 0} li.pass{color:#1a7f1a} li.fail{color:#b00000}
-"""
 
 
 def write_report(

@@ -104,6 +104,5 @@ def test_tune_strategy_paper_places_the_p_resonance_at_the_target(files, tmp_pat
 
 def test_tune_rejects_an_unknown_strategy(files, capsys):
     _, model, _ = files
-    with pytest.raises(SystemExit):
-        main(["tune", str(model), "--strategy", "lqr"])
+    assert main(["tune", str(model), "--strategy", "lqr"]) == 2
     assert "invalid choice" in capsys.readouterr().err

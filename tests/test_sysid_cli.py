@@ -37,9 +37,13 @@ def ident_log(tmp_path_factory):
 
 
 def test_identify_json_model_and_report(ident_log, tmp_path, capsys):
+    import shutil
+
     model_path = tmp_path / "model.json"
     report = tmp_path / "report"
-    rc = main(["identify", str(ident_log), "-o", str(model_path), "--report", str(report), "--json"])
+    hostile = tmp_path / "ident <b>&'$\\foo$.mcap"  # HTML, quote and mathtext in the file name
+    shutil.copy(ident_log, hostile)
+    rc = main(["identify", str(hostile), "-o", str(model_path), "--report", str(report), "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     model = PlantModel.from_json(model_path.read_text())
@@ -56,7 +60,15 @@ def test_identify_json_model_and_report(ident_log, tmp_path, capsys):
         assert model.dof(dof).platform.f_hz == pytest.approx(s["platform"]["f_hz"])
     for name in ("tau_bode", "tau_coherence", "tau_stabilization", "phi_validation"):
         assert (report / f"{name}.png").stat().st_size > 10_000
-    assert "platform" in (report / "report.md").read_text()
+    page = (report / "report.html").read_text()
+    assert "<h2>ident &lt;b&gt;&amp;&#x27;$\\foo$.mcap</h2>" in page and "<b>" not in page
+    assert page.count("data:image/png;base64,") == 8
+    assert f"{model.tau.platform.f_hz:.6g}" in page  # the modes table carries the fitted numbers
+    summary = (report / "report.md").read_text()
+    assert "## ident \\<b\\>&'\\$\\\\foo\\$\\.mcap" in summary and "platform" in summary
+    assert sorted(p.name for p in report.iterdir()) == sorted(
+        ["report.html", "report.md"] + [f"{d}_{n}.png" for d in ("tau", "phi")
+                                        for n in ("bode", "coherence", "stabilization", "validation")])
 
 
 def test_identify_refuses_a_log_without_identification_samples(tmp_path, capsys):
@@ -93,6 +105,5 @@ def test_identify_settle_auto_keeps_steady_periods_and_meets_the_targets(ident_l
         true = TRUTH.dof(dof).platform
         assert out[dof]["platform"]["f_hz"] == pytest.approx(true.f_hz, rel=1e-3)
         assert out[dof]["platform"]["zeta"] == pytest.approx(true.zeta, rel=0.10)
-    with pytest.raises(SystemExit):
-        main(["identify", str(ident_log), "--settle", "soon"])
-    assert "expected seconds >= 0 or 'auto'" in capsys.readouterr().err
+    assert main(["identify", str(ident_log), "--settle", "soon"]) == 2
+    assert "expected a finite number from 0 to 3600 [s] or 'auto'; found 'soon'" in capsys.readouterr().err

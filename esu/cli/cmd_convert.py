@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+from esu.cli._options import FORCE_CONSTANT_RANGE, FS_HZ, LENGTH_M, START_TIME_NS_RANGE, number, output_file
 from esu.core.modes import Mode
 from esu.core.rigconfig import DEFAULT_ACTUATOR_ARM_M, DEFAULT_D_M, DEFAULT_FORCE_CONSTANT_N_PER_A
 
@@ -17,7 +18,7 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``esu convert``."""
     parser.add_argument("source", metavar="IN", help="source file (.csv/.txt, RTDE .csv, dSPACE .mat, .mf4, a foreign .mcap / ROS 2 bag)")
-    parser.add_argument("output", metavar="OUT.mcap", nargs="?", help="ESU log to write (overwritten)")
+    parser.add_argument("output", metavar="OUT.mcap", nargs="?", type=output_file("OUT.mcap"), help="ESU log to write (overwritten)")
     parser.add_argument("--list", action="store_true",
                         help="list IN's signals (unit, time base, the schema field each fills; for MCAP: topics, "
                              "types and fields) and exit")
@@ -30,15 +31,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='JSON mapping {"x_l": {"column": "...", "unit": "mm", "scale": 1}, ...}; --map wins')
     parser.add_argument("--mode", choices=Mode.names(),
                         help="unit mode for a stabilizer record without a mode column")
-    parser.add_argument("--d-m", type=float, default=DEFAULT_D_M, help=f"sensor spacing d [m] (default {DEFAULT_D_M})")
-    parser.add_argument("--actuator-arm-m", type=float, default=DEFAULT_ACTUATOR_ARM_M,
+    parser.add_argument("--d-m", type=LENGTH_M, default=DEFAULT_D_M, help=f"sensor spacing d [m] (default {DEFAULT_D_M})")
+    parser.add_argument("--actuator-arm-m", type=LENGTH_M, default=DEFAULT_ACTUATOR_ARM_M,
                         help=f"actuator arm r_a [m] (default {DEFAULT_ACTUATOR_ARM_M})")
-    parser.add_argument("--force-constant", type=float, nargs="+", default=[DEFAULT_FORCE_CONSTANT_N_PER_A],
+    parser.add_argument("--force-constant", type=number(float, *FORCE_CONSTANT_RANGE, lo_open=True, unit="N/A"),
+                        nargs="+", default=[DEFAULT_FORCE_CONSTANT_N_PER_A],
                         metavar="N_PER_A", help="force constant(s) [N/A], one for both actuators or left right "
                         f"(default {DEFAULT_FORCE_CONSTANT_N_PER_A:g})")
-    parser.add_argument("--start-time-ns", type=int, help="acquisition time of the first sample [ns] "
+    parser.add_argument("--start-time-ns", type=number(int, *START_TIME_NS_RANGE, unit="ns"),
+                        help="acquisition time of the first sample [ns] "
                         "(default: the file's start time, else 0)")
-    parser.add_argument("--fs-hz", type=float, help="stabilizer sample rate [Hz] (default: declared or measured)")
+    parser.add_argument("--fs-hz", type=FS_HZ, help="stabilizer sample rate [Hz] (default: declared or measured)")
     parser.add_argument("--no-fill", action="store_true",
                         help="refuse instead of filling absent optional fields (counter, setpoints, ...)")
     parser.add_argument("--decimal", default=".", help="decimal mark of CSV values (default '.')")
@@ -55,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="format of ROBOT_FILE (default: detected)")
     parser.add_argument("--robot-map", dest="robot_maps", action="append", default=[], metavar="FIELD=COLUMN[:UNIT]",
                         help="mapping for ROBOT_FILE (repeatable)")
-    parser.add_argument("--robot-offset-s", type=float,
+    parser.add_argument("--robot-offset-s", type=number(float, -1e6, 1e6, unit="s"),
                         help="time of ROBOT_FILE's first sample after IN's first sample [s] (default: from "
                              "both files' absolute start times)")
     parser.add_argument("--strict", action="store_true",
@@ -69,7 +72,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Import ``args.source`` and write ``args.output``; prints a summary (or JSON)."""
-    from esu.cli._common import print_json, progress
+    from esu.cli._common import print_json, progress, writing
     from logging_io.importers import (
         BINARY_FORMATS,
         ColumnMapping,
@@ -128,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if not args.dry_run:
         progress(f"writing {args.output}")
-        write_imported(imported, args.output)
+        with writing(args.output, "log"):
+            write_imported(imported, args.output)
     if args.json:
         print_json({"output": None if args.dry_run else args.output, "config": imported.config,
                     "checks": checks.to_dict()})

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from esu.cli._options import DURATION_S, PORT, SEED, number
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -12,18 +14,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``esu emulate``."""
     parser.add_argument("run", metavar="RUN", nargs="?",
                         help="a shipped dataset name (e.g. ident_open_pose_a) or an ESU log (.mcap)")
-    parser.add_argument("--synthetic", type=float, metavar="DURATION_S",
+    parser.add_argument("--synthetic", type=DURATION_S, metavar="DURATION_S",
                         help="stream DURATION_S seconds of synthetic 5 kHz samples instead of RUN")
-    parser.add_argument("--seed", type=int, default=0, help="seed of --synthetic and of the injected faults")
-    parser.add_argument("--port", type=int, default=50_000, help="UDP port of the recorder (default 50000)")
+    parser.add_argument("--seed", type=SEED, default=0, help="seed of --synthetic and of the injected faults")
+    parser.add_argument("--port", type=PORT, default=50_000, help="UDP port of the recorder (default 50000)")
     parser.add_argument("--host", default="127.0.0.1", help="recorder address: loopback only (default 127.0.0.1)")
-    parser.add_argument("--samples-per-datagram", type=int, default=10, help="stabilizer samples per datagram (10)")
-    parser.add_argument("--speed", type=float, default=1.0, help="multiple of real time (default 1; 0 = flat out)")
-    parser.add_argument("--duration-s", type=float, help="stream only the first DURATION_S seconds of RUN")
+    parser.add_argument("--samples-per-datagram", type=number(int, 1, 1000), default=10, help="stabilizer samples per datagram (10)")
+    parser.add_argument("--speed", type=number(float, 0, 1e6), default=1.0, help="multiple of real time (default 1; 0 = flat out)")
+    parser.add_argument("--duration-s", type=DURATION_S, help="stream only the first DURATION_S seconds of RUN")
     parser.add_argument("--no-robot", action="store_true", help="do not stream the robot states")
-    parser.add_argument("--drop", type=float, default=0.0, help="fraction of stabilizer datagrams not sent")
-    parser.add_argument("--duplicate", type=float, default=0.0, help="fraction of stabilizer datagrams sent twice")
-    parser.add_argument("--reorder", type=float, default=0.0,
+    parser.add_argument("--drop", type=number(float, 0, 1), default=0.0, help="fraction of stabilizer datagrams not sent")
+    parser.add_argument("--duplicate", type=number(float, 0, 1), default=0.0, help="fraction of stabilizer datagrams sent twice")
+    parser.add_argument("--reorder", type=number(float, 0, 1), default=0.0,
                         help="fraction of stabilizer datagrams sent after their successor")
     parser.add_argument("--json", action="store_true", help="print what was sent as JSON")
 

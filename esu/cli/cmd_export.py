@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from esu.cli._options import output_file
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -12,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("controller", metavar="controller.json", help="controller (esu tune -o controller.json)")
     parser.add_argument("--c-header", action="store_true",
                         help="write a C99 header: static const arrays, sample time, limits, a step function")
-    parser.add_argument("-o", "--output", metavar="FILE", help="write here instead of stdout")
+    parser.add_argument("-o", "--output", metavar="FILE", type=output_file("-o"), help="write here instead of stdout")
     parser.add_argument("--json", action="store_true",
                         help="without --c-header: the discrete matrices as JSON; with it: a JSON summary")
 

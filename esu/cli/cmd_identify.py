@@ -6,27 +6,28 @@ import argparse
 from pathlib import Path
 
 from esu.core.dofs import DOFS
+from esu.cli._options import DURATION_S, F_HZ, MAX_DURATION_S, ROBOT_PAIRS, number, output_dir, output_file
 
 __all__ = ["add_arguments", "cli_wording", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("logs", nargs="+", metavar="LOG", help="identification log(s) (MCAP)")
-    parser.add_argument("-o", "--output", metavar="MODEL.json", help="write the identified PlantModel here "
+    parser.add_argument("-o", "--output", metavar="MODEL.json", type=output_file("-o"), help="write the identified PlantModel here "
                         "(from the first log; the others are reported per log)")
-    parser.add_argument("--report", metavar="DIR", help="write Bode/coherence/stabilization/validation PNGs and "
-                        "a modes table here")
+    parser.add_argument("--report", metavar="DIR", type=output_dir("--report"), help="write report.html (modes, Bode/coherence/stabilization/"
+                        "validation figures), the PNGs and a Markdown summary report.md here")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
-    parser.add_argument("--band", nargs=2, type=float, default=(4.0, 60.0), metavar=("LO_HZ", "HI_HZ"),
+    parser.add_argument("--band", nargs=2, type=F_HZ, default=(4.0, 60.0), metavar=("LO_HZ", "HI_HZ"),
                         help="fit band [Hz] (default 4 60)")
-    parser.add_argument("--max-pairs", type=int, default=2, help="largest number of robot pole-zero pairs tried")
-    parser.add_argument("--pairs", type=int, default=None, help="fix the number of robot pole-zero pairs")
+    parser.add_argument("--max-pairs", type=ROBOT_PAIRS, default=2, help="largest number of robot pole-zero pairs tried")
+    parser.add_argument("--pairs", type=ROBOT_PAIRS, default=None, help="fix the number of robot pole-zero pairs")
     parser.add_argument("--estimator", default="auto",
                         choices=["auto", "periodic", "lpm", "H1", "H2", "Hv", "two-stage", "indirect"],
                         help="FRF estimator (auto: periodic when the excitation is periodic, described or detected "
                         "on the measured excitation; indirect/two-stage in closed loop; else lpm, the local "
                         "polynomial method for any excitation; H1/H2/Hv: Welch, for comparison)")
-    parser.add_argument("--periods", type=int, default=None, metavar="N",
+    parser.add_argument("--periods", type=number(int, 1, 10**6), default=None, metavar="N",
                         help="the identification run holds N whole excitation periods (for a log without an "
                         "excitation description whose period is not detected)")
     parser.add_argument("--input", "--input-channel", dest="input_channel", metavar="COLUMN",
@@ -38,24 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="with --input: the column holding the injected excitation, on which the period is "
                         "detected (default: the input column)")
     parser.add_argument("--current", default="i_des", choices=["i_des", "i_meas"], help="current used as input")
-    parser.add_argument("--settle", type=_settle, default=5.0, metavar="S|auto",
+    parser.add_argument("--settle", type=number(float, 0, MAX_DURATION_S, unit="s", also=("auto",)), default=5.0, metavar="S|auto",
                         help="seconds of leading data dropped as transient (default 5); 'auto' drops only the "
                         "leading excitation periods that still carry a transient")
-    parser.add_argument("--window", type=float, default=None, metavar="S",
+    parser.add_argument("--window", type=DURATION_S, default=None, metavar="S",
                         help="also identify in consecutive windows of S seconds and report how the modes move")
-
-
-def _settle(text: str) -> float | str:
-    """``--settle``: a non-negative number of seconds or ``auto``."""
-    if text == "auto":
-        return text
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds >= 0 or 'auto'; found {text!r}") from None
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"expected seconds >= 0 or 'auto'; found {text!r}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -179,11 +167,13 @@ def _run_plant(args: argparse.Namespace) -> int:
     """Both DOF per log (the ESU's own channels)."""
     import warnings
 
-    from esu.cli._common import print_json, progress
+    from esu.cli._common import UsageError, print_json, progress, writing
     from logging_io import read_log
     from sysid.errors import SysidWarning
     from sysid.plant_id import identify_log, summary
 
+    if not args.band[0] < args.band[1]:
+        raise UsageError(f"--band: expected LO_HZ < HI_HZ; found {args.band[0]:g} {args.band[1]:g}")
     params = dict(band_hz=tuple(args.band), max_pairs=args.max_pairs, n_pairs=args.pairs, estimator=args.estimator,
                   current=args.current, settle_s=args.settle, n_periods=args.periods)
     results = []
@@ -199,10 +189,14 @@ def _run_plant(args: argparse.Namespace) -> int:
             progress(f"identify: warning: {Path(path).name}: {w}")
     path0, _, pid0 = results[0]
     if args.output:
-        Path(args.output).write_text(pid0.model_.to_json())
+        with writing(args.output, "model file"):
+            Path(args.output).write_text(pid0.model_.to_json(), encoding="utf-8")
         progress(f"identify: model written to {args.output}")
     if args.report:
-        _report(Path(args.report), results)
+        from sysid.report import write_report
+
+        with writing(args.report, "identification report"):
+            write_report(args.report, [(Path(p).name, pid) for p, _, pid in results])
         progress(f"identify: report written to {args.report}")
     out = dict(summary(pid0))
     out["source"] = str(path0)
@@ -276,32 +270,3 @@ def _print_text(out: dict, results) -> None:
             print(f"  {dof}: {s['order']} robot pair(s), {s['estimator']} FRF {s['band_hz'][0]:.3g}-"
                   f"{s['band_hz'][1]:.3g} Hz, chi2/dof {s['reduced_chi2']:.2f}, {fit}")
         print()
-
-
-def _report(directory: Path, results) -> None:
-    from sysid.figures import bode_figure, coherence_figure, modes_table, stabilization_figure, validation_figure
-
-    directory.mkdir(parents=True, exist_ok=True)
-    units = {"tau": "m/N", "phi": "rad/(N m)"}
-    lines = ["# Identification report\n"]
-    for k, (path, _, pid) in enumerate(results):
-        stem = Path(path).stem if len(results) > 1 else ""
-        pre = f"{stem}_" if stem else ""
-        lines.append(f"## {Path(path).name}\n")
-        lines.append(modes_table({d: pid.model_.dof(d) for d in DOFS}))
-        for dof in DOFS:
-            idf = pid.dof_[dof]
-            figs = {
-                "bode": bode_figure(idf, title=f"{dof}: FRF ({idf.estimator_}) and fit", unit=units[dof]),
-                "coherence": coherence_figure(idf, title=f"{dof}: coherence"),
-                "stabilization": stabilization_figure(idf, title=f"{dof}: stabilization diagram"),
-                "validation": validation_figure(idf),
-            }
-            for name, fig in figs.items():
-                fn = f"{pre}{dof}_{name}.png"
-                fig.savefig(directory / fn, dpi=110)
-                lines.append(f"![{dof} {name}]({fn})\n")
-            lines.append(f"- {dof} order: {idf.order_reason_}\n")
-            for w in idf.warnings_:
-                lines.append(f"- {dof} warning: {w}\n")
-    (directory / "report.md").write_text("\n".join(lines))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from esu.core.dofs import DOFS
+from esu.cli._options import number, output_dir
 
 __all__ = ["add_arguments", "run"]
 
@@ -13,10 +14,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``esu loop``."""
     parser.add_argument("controller", metavar="controller.json", help="controller (esu tune -o controller.json)")
     parser.add_argument("--plant", required=True, metavar="MODEL.json", help="plant model (esu identify -o)")
-    parser.add_argument("--plot", metavar="DIR", help="write the figures (Fig. 4 cases, loop) into DIR")
+    parser.add_argument("--plot", metavar="DIR", type=output_dir("--plot"), help="write the figures (Fig. 4 cases, loop) into DIR")
     parser.add_argument("--robustness", action="store_true",
                         help="also: worst-case margins over the plant family and the robot-interaction-vs-mass check")
-    parser.add_argument("--robot-mass-kg", type=float, default=8.0,
+    parser.add_argument("--robot-mass-kg", type=number(float, 0, 1e4, lo_open=True, unit="kg"), default=8.0,
                         help="robot modal mass [kg] of the family's two-mass models (default 8, as PlantModel.nominal)")
     parser.add_argument("--json", action="store_true", help="print the analysis as JSON")
 
@@ -28,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from controller.fig4 import fig4_cases, loop_summary
     from controller.files import load_controller, load_plant
     from controller.loop import loop_response, loop_spec
-    from esu.cli._common import print_json, progress, to_jsonable
+    from esu.cli._common import print_json, progress, to_jsonable, writing
 
     config = load_controller(args.controller)
     plant = load_plant(args.plant)
@@ -43,12 +44,12 @@ def run(args: argparse.Namespace) -> int:
             from controller.plots import plot_fig4, plot_loop
 
             d = Path(args.plot)
-            d.mkdir(parents=True, exist_ok=True)
-            figures.append(plot_fig4(cases, f, G, d / f"fig4_{dof}.png",
-                                     dof=dof))
-            figures.append(plot_loop(loop_response(loop_spec(pd, config, dof)), config, d / f"loop_{dof}.png",
-                                     title=f"{dof}: loop as implemented ({config.fs_hz:.0f} Hz, ZOH plant, "
-                                           f"{config.delay_samples} sample(s) delay)"))
+            with writing(d, "figure"):
+                d.mkdir(parents=True, exist_ok=True)
+                figures.append(plot_fig4(cases, f, G, d / f"fig4_{dof}.png", dof=dof))
+                figures.append(plot_loop(loop_response(loop_spec(pd, config, dof)), config, d / f"loop_{dof}.png",
+                                         title=f"{dof}: loop as implemented ({config.fs_hz:.0f} Hz, ZOH plant, "
+                                               f"{config.delay_samples} sample(s) delay)"))
     if args.robustness:
         from controller.robustness import evaluate_family, first_mass_where_robot_matters, mass_interaction_study, plant_family
 

@@ -8,6 +8,8 @@ import signal
 import sys
 from pathlib import Path
 
+from esu.cli._options import FS_HZ, PORT, number, output_file
+from esu.core.limits import DURATION_S_RANGE
 from esu.core.rigconfig import DEFAULT_FS_HZ
 
 __all__ = ["add_arguments", "run"]
@@ -15,29 +17,29 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``esu record``."""
-    parser.add_argument("output", metavar="OUT.mcap", help="log to write (overwritten)")
+    parser.add_argument("output", metavar="OUT.mcap", type=output_file("OUT.mcap"), help="log to write (overwritten)")
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to listen on (default 127.0.0.1; at the rig the interface facing the target)")
-    parser.add_argument("--port", type=int, default=50_000, help="UDP port (default 50000; 0 = any free port)")
-    parser.add_argument("--fs-hz", type=float, default=DEFAULT_FS_HZ,
+    parser.add_argument("--port", type=PORT, default=50_000, help="UDP port (default 50000; 0 = any free port)")
+    parser.add_argument("--fs-hz", type=FS_HZ, default=DEFAULT_FS_HZ,
                         help=f"stabilizer sample rate [Hz] (default {DEFAULT_FS_HZ:g})")
     parser.add_argument("--config", metavar="RUN.json",
                         help="run configuration merged into esu.config (d_m, force constants, controller, ...)")
-    parser.add_argument("--duration-s", type=float, help="stop after this many seconds")
-    parser.add_argument("--idle-timeout-s", type=float,
+    parser.add_argument("--duration-s", type=number(float, *DURATION_S_RANGE, lo_open=True, unit="s"), help="stop after this many seconds")
+    parser.add_argument("--idle-timeout-s", type=number(float, *DURATION_S_RANGE, lo_open=True, unit="s"),
                         help="stop when no datagram arrived for this long after the first one")
-    parser.add_argument("--flush-interval-s", type=float, default=0.5,
+    parser.add_argument("--flush-interval-s", type=number(float, 0, 60, lo_open=True, unit="s"), default=0.5,
                         help="seconds between writes: each write flushes what was received as one chunk (default "
                              "0.5: a crash loses about that much)")
     parser.add_argument("--rtde", metavar="ROBOT_IP",
                         help="also record the robot over RTDE (needs the optional extra: pip install esu-toolkit[rtde])")
-    parser.add_argument("--rtde-hz", type=float, default=500.0,
+    parser.add_argument("--rtde-hz", type=number(float, 1, 1000, unit="Hz"), default=500.0,
                         help="RTDE output rate [Hz] (500 e-Series, 125 CB3; default 500)")
     parser.add_argument("--foxglove", action="store_true",
                         help="serve the signals live to Foxglove (ws://127.0.0.1:PORT; needs the optional extra: "
                              "pip install esu-toolkit[foxglove])")
-    parser.add_argument("--foxglove-port", type=int, default=8765, help="port of the Foxglove server (default 8765)")
-    parser.add_argument("--foxglove-every", type=int, default=10,
+    parser.add_argument("--foxglove-port", type=PORT, default=8765, help="port of the Foxglove server (default 8765)")
+    parser.add_argument("--foxglove-every", type=number(int, 1, 10**6), default=10,
                         help="publish every N-th stabilizer sample to Foxglove (default 10 = 500 Hz)")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -55,7 +57,7 @@ def _status_printer(tty: bool):
 
 def run(args: argparse.Namespace) -> int:
     """Record until SIGINT/SIGTERM, ``--duration-s`` or ``--idle-timeout-s``; print what was recorded."""
-    from esu.cli._common import print_json, progress
+    from esu.cli._common import print_json
     from logging_io.importers.errors import SourceFileError
     from logging_io.recorder import Recorder
 
@@ -71,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         from logging_io.live_view import LiveView
 
         live_view = LiveView(port=args.foxglove_port, every=args.foxglove_every)
-        progress(f"esu record: Foxglove live view on ws://127.0.0.1:{live_view.port}")
+        print(f"esu record: Foxglove live view on ws://127.0.0.1:{live_view.port}", file=sys.stderr, flush=True)
     config = {}
     if args.config:
         try:
@@ -84,8 +86,9 @@ def run(args: argparse.Namespace) -> int:
         status_interval_s=1.0 if sys.stderr.isatty() else 2.0,
         on_status=None if args.quiet else _status_printer(sys.stderr.isatty()),
         robot_source=robot_source, live_view=live_view,
-        on_ready=lambda a: progress(f"esu record: listening on {a[0]}:{a[1]} -> {args.output} "
-                                    "(Ctrl-C or SIGTERM to finish)"),
+        # not progress: the address (with --port 0 the only place the port is told), always on stderr
+        on_ready=lambda a: print(f"esu record: listening on {a[0]}:{a[1]} -> {args.output} "
+                                 "(Ctrl-C or SIGTERM to finish)", file=sys.stderr, flush=True),
     )
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: rec.stop(signal.Signals(signum).name))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from esu.cli._common import print_json
+from esu.cli._options import DELAY_SAMPLES, output_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,10 +19,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", required=True, help="plant model JSON (esu identify -o model.json)")
     parser.add_argument("--controller", required=True, help="controller JSON (esu tune -o controller.json)")
     parser.add_argument("--measured", help="a measured stabilized run of the same trajectory to compare with")
-    parser.add_argument("--report", metavar="DIR", help="write report.html and the PNGs into DIR")
+    parser.add_argument("--report", metavar="DIR", type=output_dir("--report"), help="write report.html and the PNGs into DIR")
     parser.add_argument("--sensor", help="sensor model JSON (replay.SensorModel, e.g. the sensor_model.json of an "
                         "earlier --report on a reference run); default: estimated from LOG")
-    parser.add_argument("--sensor-delay-samples", type=int, help="sensor delay in samples (default: 0)")
+    parser.add_argument("--sensor-delay-samples", type=DELAY_SAMPLES, help="sensor delay in samples (default: 0)")
     parser.add_argument("--noise-from", nargs="+", default=[], metavar="LOG",
                         help="more logs of the same rig for the sensor-noise fit (open-loop identification runs: their "
                         "off-harmonic bins; what esu validate uses)")
@@ -48,10 +49,14 @@ def run(args: argparse.Namespace) -> int:
     config = load_controller(args.controller)
     spec = spec_from_args(args)
     draws = Draws.parse(args.draws) if args.draws else DEFAULT_DRAWS
+    given = load_sensor(args.sensor) if args.sensor else None
     progress(f"reading {args.log}")
     log = read_log(args.log)
-    given = load_sensor(args.sensor) if args.sensor else None
     noise_logs = [(str(p), read_log(p)) for p in args.noise_from]
+    measured = None
+    if args.measured:  # read every input before the replay, so a bad one fails at once
+        progress(f"reading {args.measured}")
+        measured = read_log(args.measured)
     dist = disturbance_from_log(log, model, source=str(args.log), sensor=given, progress=progress,
                                 noise_logs=noise_logs)
     sensor = dist.sensor
@@ -59,17 +64,17 @@ def run(args: argparse.Namespace) -> int:
         sensor = dataclasses.replace(sensor, delay_samples=args.sensor_delay_samples)
     progress(f"replaying through plant, stabilizer and sensor model ({draws.total} draws)")
     pred = predict(dist, model, config, sensor=sensor, spec=spec, seed=args.seed, max_risk=args.max_risk, draws=draws)
-    val = None
-    if args.measured:
-        progress(f"reading {args.measured}")
-        val = validate_prediction(pred, read_log(args.measured), name=str(args.measured))
+    val = None if measured is None else validate_prediction(pred, measured, name=str(args.measured))
     result = RunResult(str(args.log), pred, val)
     roles = {"log": args.log, "model": args.model, "controller": args.controller, "measured": args.measured,
              "sensor": args.sensor, "spec": args.spec}
     record = input_record(list(roles.items()) + [("noise", p) for p in args.noise_from])
     if args.report:
-        path = write_report(args.report, [result], model, config, model_label=str(args.model), progress=progress)
-        (path.parent / "sensor_model.json").write_text(sensor.to_json(), encoding="utf-8")
+        from esu.cli._common import writing
+
+        with writing(args.report, "report"):
+            path = write_report(args.report, [result], model, config, model_label=str(args.model), progress=progress)
+            (path.parent / "sensor_model.json").write_text(sensor.to_json(), encoding="utf-8")
         progress(f"report: {path} (and sensor_model.json)")
     if args.json:
         print_json({**result.summary(), **record})

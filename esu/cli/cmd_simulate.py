@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import argparse
 
+from esu.cli._options import DURATION_S, SEED, output_file
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?", help="scenario name (see --list)")
-    parser.add_argument("-o", "--output", help="output MCAP file")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the truth draw and all noise (default 0)")
-    parser.add_argument("--truth-seed", type=int, default=None,
+    parser.add_argument("-o", "--output", type=output_file("-o"), help="output MCAP file")
+    parser.add_argument("--seed", type=SEED, default=0, help="seed of the truth draw and all noise (default 0)")
+    parser.add_argument("--truth-seed", type=SEED, default=None,
                         help="draw the truth parameters from this seed instead (the shipped datasets use 2026)")
     parser.add_argument("--nominal", action="store_true", help="use the nominal truth parameters (no draw)")
-    parser.add_argument("--duration", type=float, default=None, help="override the logged duration [s]")
+    parser.add_argument("--duration", type=DURATION_S, default=None, help="override the logged duration [s]")
     parser.add_argument("--controller", default=None, metavar="FILE",
                         help="stabilizer to run: a ControllerConfig JSON file, or an ESU log whose config has one "
                              "(default: controller.tune on the nominal plant)")
@@ -39,13 +41,15 @@ def _controller(source: str | None):
         if not cfg:
             raise DatasetError(f"--controller: the log {source} has no controller in its config; pass a JSON file")
         return ControllerConfig.from_dict(cfg)
-    return ControllerConfig.from_json(p.read_text())
+    from controller.files import load_controller
+
+    return load_controller(p)
 
 
 def run(args: argparse.Namespace) -> int:
     from datasets import SCENARIOS, TruthParams, simulate
     from datasets.errors import DatasetError
-    from esu.cli._common import print_json, progress
+    from esu.cli._common import print_json, progress, writing
 
     if args.list:
         rows = [{"scenario": s.name, "mode": s.mode, "duration_s": s.duration_s, "description": s.description}
@@ -69,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     res = simulate(args.scenario, args.seed, truth=TruthParams.nominal() if args.nominal else None,
                    truth_seed=args.truth_seed, duration_s=args.duration, progress=report,
                    controller_config=_controller(args.controller))
-    path = res.write(args.output)
+    with writing(args.output, "log"):
+        path = res.write(args.output)
     s = res.truth["summary"]
     if args.json:
         print_json({"output": str(path), "scenario": args.scenario, "seed": args.seed, "truth_seed": args.truth_seed,

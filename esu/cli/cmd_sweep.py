@@ -10,14 +10,15 @@ from __future__ import annotations
 import argparse
 
 from esu.cli._common import print_json
+from esu.cli._options import number, output_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("study", help="study file (TOML; see docs/sweep.md)")
-    parser.add_argument("-o", "--out", required=True, metavar="DIR",
+    parser.add_argument("-o", "--out", required=True, metavar="DIR", type=output_dir("-o"),
                         help="output directory: parts/ (one Parquet file per case) and results.parquet; reused to resume")
     ex = parser.add_mutually_exclusive_group()
-    ex.add_argument("--workers", type=int, metavar="N", help="run on a Dask LocalCluster of N worker processes")
+    ex.add_argument("--workers", type=number(int, 1, 1024), metavar="N", help="run on a Dask LocalCluster of N worker processes")
     ex.add_argument("--scheduler", metavar="ADDR", help="run on a running Dask scheduler (tcp://host:8786)")
     parser.add_argument("--memory-limit", default="1GiB", help="per-worker memory limit of --workers (default 1GiB)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")

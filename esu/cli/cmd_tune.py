@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 
 from esu.core.dofs import DOFS
+from esu.cli._options import DELAY_SAMPLES, F_HZ, FS_HZ, ZETA_RANGE, number, output_file
 
 __all__ = ["add_arguments", "run"]
 
@@ -17,22 +18,22 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the options of ``esu tune``."""
     parser.add_argument("model", metavar="MODEL.json", help="plant model (esu identify -o model.json)")
-    parser.add_argument("-o", "--output", metavar="controller.json", help="write the controller configuration here")
+    parser.add_argument("-o", "--output", metavar="controller.json", type=output_file("-o"), help="write the controller configuration here")
     parser.add_argument("--base", metavar="controller.json",
                         help="keep geometry, limits, rate and delay of this configuration (gains are replaced)")
     parser.add_argument("--strategy", choices=("rejection", "paper"), default="rejection",
                         help="rejection: search resonance, PPF and I corner for the least robot-motion -> tool-error "
                         "transmissibility under the margins (default); paper: the paper's fixed procedure")
-    parser.add_argument("--target-hz", type=float, default=120.0,
+    parser.add_argument("--target-hz", type=F_HZ, default=120.0,
                         help="paper strategy: closed-loop resonance of the P gain [Hz]")
-    parser.add_argument("--zeta-c", type=float, default=0.5, help="paper strategy: PPF filter damping ratio")
-    parser.add_argument("--damping", type=float, default=0.05, help="paper strategy: target damping of the closed-loop resonance")
-    parser.add_argument("--integral-hz", type=float, default=5.0, help="paper strategy: largest integral corner kp*2*pi*f_i [Hz]")
-    parser.add_argument("--min-gm-db", type=float, default=2.0, help="required gain margin [dB]")
-    parser.add_argument("--min-pm-deg", type=float, default=10.0, help="required phase margin [deg]")
-    parser.add_argument("--min-mm", type=float, default=0.15, help="required modulus margin min|1+L|")
-    parser.add_argument("--fs-hz", type=float, help="controller sample rate [Hz] (default 5000 or --base)")
-    parser.add_argument("--delay-samples", type=int, help="computation delay [samples] (default 1 or --base)")
+    parser.add_argument("--zeta-c", type=number(float, *ZETA_RANGE, lo_open=True), default=0.5, help="paper strategy: PPF filter damping ratio")
+    parser.add_argument("--damping", type=number(float, 0, 1, lo_open=True), default=0.05, help="paper strategy: target damping of the closed-loop resonance")
+    parser.add_argument("--integral-hz", type=number(float, 0, 1e4, unit="Hz"), default=5.0, help="paper strategy: largest integral corner kp*2*pi*f_i [Hz]")
+    parser.add_argument("--min-gm-db", type=number(float, 0, 60, unit="dB"), default=2.0, help="required gain margin [dB]")
+    parser.add_argument("--min-pm-deg", type=number(float, 0, 180, unit="deg"), default=10.0, help="required phase margin [deg]")
+    parser.add_argument("--min-mm", type=number(float, 0, 1), default=0.15, help="required modulus margin min|1+L|")
+    parser.add_argument("--fs-hz", type=FS_HZ, help="controller sample rate [Hz] (default 5000 or --base)")
+    parser.add_argument("--delay-samples", type=DELAY_SAMPLES, help="computation delay [samples] (default 1 or --base)")
     parser.add_argument("--discretization", choices=("tustin", "zoh"), help="PPF discretization")
     parser.add_argument("--json", action="store_true", help="print the tuning result as JSON")
 

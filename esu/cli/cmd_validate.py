@@ -10,6 +10,7 @@ import argparse
 from typing import Any, Sequence
 
 from esu.cli._common import print_json, progress
+from esu.cli._options import SEED, number, output_dir
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -19,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_common_arguments(parser: argparse.ArgumentParser, default_report: str) -> None:
     """Options shared with ``esu demo``."""
-    parser.add_argument("--report", metavar="DIR", default=default_report,
+    parser.add_argument("--report", metavar="DIR", default=default_report, type=output_dir("--report"),
                         help=f"directory for report.html and the PNGs (default: {default_report}); '' for none")
     add_verdict_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object per replayed run")
@@ -28,12 +29,12 @@ def add_common_arguments(parser: argparse.ArgumentParser, default_report: str) -
 def add_verdict_arguments(parser: argparse.ArgumentParser) -> None:
     """The spec, the limit, the risk level, the draws and the seed (shared by replay, validate, demo)."""
     parser.add_argument("--spec", help="spec JSON (replay.Spec); default: max true |e_tau| <= 20 µm, RMS force <= 20 N")
-    parser.add_argument("--max-e-tau-um", type=float, help="limit on max true |e_tau| [µm] (overrides the spec's)")
-    parser.add_argument("--max-risk", type=float, default=0.05,
+    parser.add_argument("--max-e-tau-um", type=number(float, 0, 1e6, lo_open=True, unit="µm"), help="limit on max true |e_tau| [µm] (overrides the spec's)")
+    parser.add_argument("--max-risk", type=number(float, 0, 1, hi_open=True), default=0.05,
                         help="fail when more than this fraction of the draws exceeds a limit (default 0.05)")
     parser.add_argument("--draws", help="Monte Carlo draws: a count (default 50: 10 sensor-noise x 5 plant draws, or 50 "
                         "noise draws when the model has no uncertainty) or NOISExPLANT, e.g. 20x5")
-    parser.add_argument("--seed", type=int, default=0,
+    parser.add_argument("--seed", type=SEED, default=0,
                         help="user seed; each run's draws derive from it and the run's content (default 0)")
 
 
@@ -61,10 +62,13 @@ def report_verdict(command: str, runs: Sequence[Any]) -> int:
     failed = [(r.name, c) for r in runs for c in r.prediction.verdict.failed]
     if not failed:
         return 0
+    import sys
+
     n_runs = len({n for n, _ in failed})
-    progress(f"esu {command}: verdict FAIL ({n_runs} of {len(runs)} run(s)):")
+    # a result, not progress: said on stderr also when it is not a terminal
+    print(f"esu {command}: verdict FAIL ({n_runs} of {len(runs)} run(s)):", file=sys.stderr)
     for name, line in failed:
-        progress(f"  {name}: {line}")
+        print(f"  {name}: {line}", file=sys.stderr)
     return 1
 
 def timed_progress():
@@ -78,11 +82,13 @@ def timed_progress():
 def finish(result: Any, args: argparse.Namespace, title: str, say=progress, record: dict | None = None) -> int:
     """Write the report, print the verdict table (or the JSON list, with ``record``: toolkit version and
     input hashes) and return the verdict's exit code."""
+    from esu.cli._common import writing
     from esu.workflows import write_pipeline_report
     from replay.report import verdict_text
 
     if args.report:
-        path = write_pipeline_report(args.report, result, title=title, progress=say)
+        with writing(args.report, "report"):
+            path = write_pipeline_report(args.report, result, title=title, progress=say)
         say(f"report: {path}")
     if args.json:
         rec = record or {}
