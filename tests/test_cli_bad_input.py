@@ -299,7 +299,8 @@ def test_the_good_inputs_pass(slot, good, out_dir, capsys):
     """The matrix breaks one argument of a call that succeeds: with the good file the call exits 0."""
     name, kind, argv = _slots(good, out_dir)[slot]
     code, _, err = run_cli(argv(str(good[kind])), capsys)
-    assert code == 0 and err == "", (name, code, err)
+    told = [ln for ln in err.splitlines() if not ln.startswith("esu record: listening on ")]  # its address
+    assert code == 0 and told == [], (name, code, err)
 
 
 @pytest.mark.parametrize("slot,case", [_file_param(i, k) for i, k in FILE_CASES])
