@@ -267,14 +267,7 @@ FILE_CASES = [(i, k) for i, (_, kind) in enumerate(_slot_kinds()) for k in KINDS
 
 #: Cases the matrix finds that other engineers' parts still miss (reported to them); not strict,
 #: so a fix shows up as XPASS and the entry is dropped. Key: (slot name, case).
-KNOWN_GAPS = {
-    **{("record --config", case): "esu record merges --config unchecked (json.loads: nesting -> RecursionError; "
-       "d_m NaN/inf/1e300/negative and a plant model as run config accepted, exit 0)"
-       for case in ("wrong_schema", "nan", "inf", "huge", "negative", "nested")},
-    **{("convert --mapping", case): "ColumnMapping.load reads JSON without esu.core.jsonio "
-       "(UnicodeDecodeError / RecursionError)" for case in ("random", "wrong_kind", "non_utf8", "non_utf8_name",
-                                                           "nested")},
-}
+KNOWN_GAPS: dict[tuple[str, str], str] = {}  # (slot, case) -> reason, for gaps waiting on a fix (none now)
 
 
 def _file_param(i: int, case: str):

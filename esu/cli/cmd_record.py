@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
-from pathlib import Path
 
 from esu.cli._options import FS_HZ, PORT, number, output_file
 from esu.core.limits import DURATION_S_RANGE
@@ -58,7 +56,6 @@ def _status_printer(tty: bool):
 def run(args: argparse.Namespace) -> int:
     """Record until SIGINT/SIGTERM, ``--duration-s`` or ``--idle-timeout-s``; print what was recorded."""
     from esu.cli._common import print_json
-    from logging_io.importers.errors import SourceFileError
     from logging_io.recorder import Recorder
 
     if args.rtde:
@@ -74,12 +71,7 @@ def run(args: argparse.Namespace) -> int:
 
         live_view = LiveView(port=args.foxglove_port, every=args.foxglove_every)
         print(f"esu record: Foxglove live view on ws://127.0.0.1:{live_view.port}", file=sys.stderr, flush=True)
-    config = {}
-    if args.config:
-        try:
-            config = json.loads(Path(args.config).read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise SourceFileError(f"cannot read the run configuration {args.config!r}: {exc}; expected a JSON object") from None
+    config = _run_config(args.config, args.fs_hz) if args.config else {}
     rec = Recorder(
         args.output, host=args.host, port=args.port, config=config, fs_hz=args.fs_hz, duration_s=args.duration_s,
         idle_timeout_s=args.idle_timeout_s, flush_interval_s=args.flush_interval_s,
@@ -110,3 +102,23 @@ def run(args: argparse.Namespace) -> int:
         print(f"  malformed {result.malformed}, wrong layout version {result.wrong_version}, "
               f"queue overflows {result.queue_overflows}")
     return 0
+
+
+def _run_config(path: str, fs_hz: float) -> dict:
+    """The ``--config`` file as a dict, read strictly and checked as the run configuration it joins."""
+    from esu.core.jsonio import loads_object, read_text_file
+    from esu.core.rigconfig import rig_config
+    from logging_io.importers import SourceFileError
+
+    what = f"the run configuration {path!r}"
+    config = loads_object(read_text_file(path, "run configuration", SourceFileError), what, SourceFileError,
+                          hint="d_m, force constants, controller, ...")
+    kind = config.get("schema")
+    if kind is not None and kind != "esu.config":
+        raise SourceFileError(f"{what} is a {kind!r} file, not a run configuration; expected a JSON object of "
+                              "esu.config keys (d_m, actuator_arm_m, force_constant_n_per_a, ...)")
+    # checked as the config the recorder will write (its own fs_hz and source filled in)
+    rig_config({**config, "fs_hz": config.get("fs_hz", fs_hz), "source": config.get("source", "rig")},
+               error=SourceFileError)
+    return config
+

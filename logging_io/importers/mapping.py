@@ -7,12 +7,12 @@ extra factor applied before the unit conversion, e.g. ``-1`` for a sensor mounte
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from esu.core.jsonio import loads_object, read_text_file
 from logging_io.importers.errors import MappingError, SourceFileError
 from logging_io.importers.fields import QUANTITY
 
@@ -104,16 +104,10 @@ class ColumnMapping:
 
     @classmethod
     def load(cls, path: str | Path) -> "ColumnMapping":
-        """Read a JSON mapping file (see :meth:`from_dict`)."""
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise SourceFileError(f"cannot read the mapping file {str(path)!r}: {exc}; check the path") from exc
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise MappingError(f"the mapping file {str(path)!r} is not valid JSON ({exc}); fix it") from exc
-        return cls.from_dict(data)
+        """Read a JSON mapping file (see :meth:`from_dict`): UTF-8, strict JSON, one object."""
+        text = read_text_file(path, "mapping", SourceFileError)
+        return cls.from_dict(loads_object(text, f"the mapping {str(path)!r}", MappingError,
+                                          hint="field -> column or {column, unit, scale}"))
 
     def merged(self, other: "ColumnMapping") -> "ColumnMapping":
         """This mapping with ``other``'s entries taking precedence."""
