@@ -45,6 +45,14 @@ def _rss_mb() -> float:
     return psutil.Process(os.getpid()).memory_info().rss / 2**20
 
 
+def _forget() -> None:
+    from esu.workflows.sweep import evaluate as ev
+
+    ev._read.cache_clear()
+    ev._base_disturbance.cache_clear()
+    ev._varied_disturbance.cache_clear()
+
+
 def _unlimited(study, case):
     """evaluate_case with BLAS's default thread count (run_study's serial loop limits it to 1)."""
     from threadpoolctl import threadpool_limits
@@ -71,35 +79,39 @@ def main() -> None:
     from esu.workflows.sweep import evaluate as ev
 
     ev.evaluate_case(study, study.cases()[0])
-    ev._read.cache_clear()
-    ev._base_disturbance.cache_clear()
+    _forget()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         s = run_study(study, Path(tmp) / "serial")
         t_serial = time.perf_counter() - t0
-        ev._read.cache_clear()
-        ev._base_disturbance.cache_clear()
+        _forget()
         t0 = time.perf_counter()
         serial_default = run_study(study, Path(tmp) / "serial_blas", evaluate=_unlimited)
         t_blas = time.perf_counter() - t0
         t0 = time.perf_counter()
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, memory_limit="1GiB",
-                               dashboard_address=None)
+                               dashboard_address=":0")
         client = Client(cluster)
         t_start = time.perf_counter() - t0
         t1 = time.perf_counter()
+        cold = run_study(study, Path(tmp) / "dask_cold", client=client)
+        t_cold = time.perf_counter() - t1
+        client.run(_forget)  # workers keep their compiled kernels, forget the logs: like the serial run
+        t1 = time.perf_counter()
         d = run_study(study, Path(tmp) / "dask", client=client)
         t_dask = time.perf_counter() - t1
+        same = cold.table.equals(s.table)
         rss = client.run(_rss_mb)
         client.close()
         cluster.close()
-        same = s.table.equals(d.table)
+        same = same and s.table.equals(d.table)
     print(f"serial: {t_serial:.2f} s = {n / t_serial:.2f} cases/s ({t_serial / n * 1e3:.0f} ms per case; kernels "
           "compiled before, log read and fitted in the run)")
     print(f"serial with BLAS's default threads ({os.cpu_count()} cores): {t_blas:.2f} s = {n / t_blas:.2f} cases/s "
           f"= {t_blas / t_serial:.2f}x the time with 1 thread (run_study's serial path uses 1)")
-    print(f"2-worker LocalCluster: start-up {t_start:.2f} s; run {t_dask:.2f} s = {n / t_dask:.2f} cases/s; "
-          f"with start-up {n / (t_dask + t_start):.2f} cases/s")
+    print(f"2-worker LocalCluster: start-up {t_start:.2f} s; first run (workers compile the kernels) {t_cold:.2f} s "
+          f"= {n / t_cold:.2f} cases/s; warm run {t_dask:.2f} s = {n / t_dask:.2f} cases/s; "
+          f"start-up + first run {n / (t_cold + t_start):.2f} cases/s")
     sp = t_serial / t_dask
     same = same and serial_default.table.equals(s.table)
     print(f"speed-up vs serial {sp:.2f}x = scaling efficiency {sp / 2:.0%} (2 workers); tables identical: {same}")

@@ -139,7 +139,15 @@ def evaluate_case(study: Any, case: Any) -> dict[str, Any]:
 
 def _disturbance_for(log: str, sha: str, model: Any, sensor: Any) -> Any:
     """The run's disturbance under a varied plant (the transmissibility changes), base sensor model kept."""
-    from replay.disturbance import disturbance_from_log
+    return _varied_disturbance(log, sha, model.to_json(), sensor.to_json())
 
-    return disturbance_from_log(_read(log, sha), model, sensor=sensor, source=log)
+
+@lru_cache(maxsize=64)
+def _varied_disturbance(log: str, sha: str, model_json: str, sensor_json: str) -> Any:
+    from esu.core.plant import PlantModel
+    from replay.disturbance import disturbance_from_log
+    from replay.sensor import SensorModel
+
+    return disturbance_from_log(_read(log, sha), PlantModel.from_json(model_json),
+                                sensor=SensorModel.from_json(sensor_json), source=log)
 

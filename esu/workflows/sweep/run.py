@@ -1,7 +1,7 @@
 """Run a study: serially, or on Dask distributed (a LocalCluster of processes, or a scheduler address).
 
 Cases whose part file exists are skipped (resume). The parts are written by the calling process as
-results arrive, each once: a task Dask re-runs after a worker died still delivers one result per
+results arrive, each once: a batch Dask re-runs after a worker died still delivers one result per
 case, keyed by its case id.
 """
 
@@ -29,6 +29,10 @@ class SweepResult:
     path: Path
 
 
+def _evaluate_batch(study: Any, cases: list[Any], evaluate: Callable[[Any, Any], dict[str, Any]]) -> list[dict]:
+    return [evaluate(study, c) for c in cases]
+
+
 def _dask_client(workers: int | None, scheduler: str | None, memory_limit: str) -> tuple[Any, Any]:
     try:
         from distributed import Client, LocalCluster
@@ -43,7 +47,7 @@ def _dask_client(workers: int | None, scheduler: str | None, memory_limit: str) 
             raise StudyError(f"cannot connect to the Dask scheduler {scheduler}: {e}; check the address "
                              "(tcp://host:8786) and that the scheduler runs") from e
     cluster = LocalCluster(n_workers=int(workers or 1), threads_per_worker=1, processes=True,
-                           memory_limit=memory_limit, dashboard_address=None)
+                           memory_limit=memory_limit, dashboard_address=":0")
     return Client(cluster), cluster
 
 
@@ -51,7 +55,8 @@ def run_study(study: Any, out_dir: str | Path, *, workers: int | None = None, sc
               client: Any = None, memory_limit: str = "1GiB",
               on_row: Callable[[dict[str, Any]], None] | None = None,
               progress: Callable[[int, int], None] | None = None,
-              evaluate: Callable[[Any, Any], dict[str, Any]] = evaluate_case) -> SweepResult:
+              evaluate: Callable[[Any, Any], dict[str, Any]] = evaluate_case,
+              batch_size: int | None = None) -> SweepResult:
     """Evaluate every case of ``study`` not yet in ``out_dir`` and assemble the table.
 
     Parameters
@@ -74,9 +79,15 @@ def run_study(study: Any, out_dir: str | Path, *, workers: int | None = None, sc
         ``progress(done, total)`` after each case.
     evaluate : callable
         ``evaluate(study, case) -> row``; the default :func:`esu.workflows.sweep.evaluate_case`.
+    batch_size : int, optional
+        Cases per Dask task (default: about a quarter of the cases per worker, at most 32), in case
+        order, so a worker reuses its read logs and fitted disturbances; the rows of a batch are
+        written when the batch returns.
     """
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise StudyError(f"workers must be an integer >= 1; found {workers!r}")
+    if batch_size is not None and (not isinstance(batch_size, int) or batch_size < 1):
+        raise StudyError(f"batch_size must be an integer >= 1; found {batch_size!r}")
     store = PartStore(out_dir)
     cases = study.cases()
     done_ids = store.done(cases)
@@ -99,12 +110,23 @@ def run_study(study: Any, out_dir: str | Path, *, workers: int | None = None, sc
         try:
             from distributed import as_completed
 
-            remote_study = own_client.scatter(study, broadcast=True)
-            futures = [own_client.submit(evaluate, remote_study, c, key=f"esu-case-{c.case_id}", pure=False)
-                       for c in todo]
+            import uuid
+
+            # keys unique to this call: a second run on the same client must not meet the first run's
+            # tasks or scattered study while the scheduler is still releasing them
+            token = uuid.uuid4().hex[:12]
+            remote_study = own_client.scatter(study, broadcast=True, hash=False)
+            if batch_size is None:
+                n_workers = max(1, len(own_client.scheduler_info().get("workers", {})))
+                batch_size = max(1, min(32, len(todo) // (4 * n_workers)))
+            batches = [todo[i : i + batch_size] for i in range(0, len(todo), batch_size)]
+            futures = [own_client.submit(_evaluate_batch, remote_study, b, evaluate,
+                                         key=f"esu-cases-{token}-{b[0].index}-{len(b)}", pure=False)
+                       for b in batches]
             try:
                 for fut in as_completed(futures):
-                    finish(fut.result())
+                    for row in fut.result():
+                        finish(row)
             finally:
                 for f in futures:
                     f.cancel()
