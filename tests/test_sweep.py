@@ -194,3 +194,21 @@ def test_unknown_study_key_and_model_draw_without_uncertainty_are_refused():
     with pytest.raises(StudyFileError, match=r"bad.toml:15: axes.plant.draw: the model carries no parameter"):
         parse_study(STUDY.replace('"plant.extra_delay_s" = { start = 0.0, stop = 1e-4, num = 2 }',
                                   '"plant.draw" = [0, 1]'), path="bad.toml")
+
+
+def test_cli_runs_a_study_and_refuses_a_bad_one(tmp_path, capsys):
+    import json
+
+    from esu.cli.main import main
+
+    good = tmp_path / "one.toml"
+    good.write_text(STUDY.split("[axes]")[0])  # one case: the log alone
+    assert main(["sweep", str(good), "-o", str(tmp_path / "out"), "--json"]) in (0, 1)
+    out = json.loads(capsys.readouterr().out)
+    assert out["cases"] == 1 and out["evaluated"] == 1 and sum(out["verdicts"].values()) == 1
+    assert pd.read_parquet(out["table"]).shape[0] == 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text(STUDY.replace('"controller.kp_scale"', '"controller.kq_scale"'))
+    assert main(["sweep", str(bad), "-o", str(tmp_path / "out2")]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}:14: axes.controller.kq_scale: unknown axis" in err
