@@ -246,7 +246,10 @@ def parse_study(text: str, *, path: str = "<study>", base_dir: str | Path = ".")
         Unknown table, key or axis; empty range; a value of the wrong type; a missing file; a log
         that is not a reference run. The message names the file, line and key.
     """
-    import tomllib
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10: the same parser as the tomli package
+        import tomli as tomllib
 
     from replay.metrics import Spec
     from replay.montecarlo import Draws
