@@ -19,7 +19,7 @@ demo: $(STAMP)
 	$(BIN)/esu demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 # every benchmark in one run; writes docs/benchmarks.md (QUICK=1: shrunk sizes, to check the runner)
 bench: $(STAMP)
