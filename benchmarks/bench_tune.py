@@ -22,11 +22,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from controller import tune
-from controller.rejection import LoopSearch, robot_band_hz, search_design, search_design_reference, with_extra_delay
-from controller.tuning import TuningOptions, _p_gain
+from controller.rejection import search_design, search_design_reference
+from controller.tuning import TuningOptions, rejection_search_inputs
 from sysid.identify import single_thread_blas
 from sysid.model import PlantModel
 
@@ -63,35 +62,8 @@ def main() -> None:
     c, w = _timed(lambda: tune(model))
     print(f"  ours  tune() in process (warm, one BLAS thread):  CPU {c:6.2f} s  wall {w:6.2f} s")
 
-    o = TuningOptions()
-    plant = model.tau
-    plants = [plant, with_extra_delay(plant, o.robust_delay_s)]
-    p_gains, k = {}, 1.0
-    for f_t in o.resonance_grid_hz:
-        _, k, _, _, kp, f_res, _, _ = _p_gain(plant, "tau", f_t, fs_hz=5000.0, delay_samples=1, method="tustin")
-        p_gains[f_t] = (kp, f_res)
-    ls = LoopSearch(
-        plants,
-        5000.0,
-        1,
-        "tustin",
-        o.band_hz,
-        robot_band_hz(plant),
-        o.robot_weight,
-        o.min_modulus_margin,
-        o.min_gain_margin_db,
-        o.min_phase_margin_deg,
-        o.min_gain_reduction_margin_db,
-    )
-    args = (
-        k,
-        p_gains,
-        o.ppf_frequency_ratios,
-        o.zeta_c_grid,
-        np.linspace(0.02, 0.98, o.rejection_ratio_grid),
-        np.asarray(o.integral_corner_grid_hz),
-        lambda p: True,
-    )
+    rs = rejection_search_inputs(model.tau, "tau", TuningOptions(), fs_hz=5000.0, delay_samples=1, method="tustin")
+    ls, args = rs.ls, (*rs.search_args[:-1], lambda p: True)  # no exact check: the grid walk alone
     with single_thread_blas():
         c_f, w_f = _timed(lambda: search_design(ls, *args), 1)
         c_r, w_r = _timed(lambda: search_design_reference(ls, *args), 1)

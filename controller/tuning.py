@@ -247,29 +247,39 @@ def _fmt_margins(mg: Margins) -> str:
             f"{mg.gain_crossover_hz:.1f} Hz, MM {mg.modulus_margin:.3f} at {mg.modulus_margin_hz:.1f} Hz{red}")
 
 
-def _tune_dof_rejection(
-    plant: DofModel,
-    dof: str,
-    options: TuningOptions,
-    *,
-    fs_hz: float,
-    delay_samples: int,
-    method: str,
-) -> DofTuning:
-    """The paper's steps with the free choices picked for disturbance rejection (controller.rejection)."""
-    from controller.rejection import LoopSearch, robot_attenuation, robot_band_hz, search_design, with_extra_delay
+@dataclass(frozen=True)
+class RejectionSearch:
+    """What the rejection strategy's grid search runs on (see :func:`rejection_search_inputs`).
+
+    ``search_args`` are the positional arguments after ``ls`` of
+    :func:`controller.rejection.search_design` (and of its reference path).
+    """
+
+    ls: Any
+    search_args: tuple
+    plants: tuple
+    specs: tuple
+    robot_band_hz: tuple[float, float]
+    p_gains: dict[float, tuple[float, float]]
+    refused: tuple[str, ...]
+
+
+def rejection_search_inputs(plant: DofModel, dof: str, options: TuningOptions, *, fs_hz: float,
+                            delay_samples: int, method: str) -> RejectionSearch:
+    """The P gain per target resonance, the loop search and the exact margin check of one DOF.
+
+    One place for the set-up :func:`tune`'s rejection strategy searches on; the benchmark and the
+    tests that compare its fast and reference search paths use it too.
+    """
+    from controller.rejection import LoopSearch, robot_band_hz, with_extra_delay
 
     o = options
-    steps: list[str] = []
-    default_target = TuningOptions.__dataclass_fields__["target_resonance_hz"].default
-    if o.target_resonance_hz != default_target:
-        steps.append(f"{dof}: target_resonance_hz = {o.target_resonance_hz:g} Hz is not used by the rejection "
-                     "strategy (it searches resonance_grid_hz); use strategy='paper' for a fixed target")
     rb = o.robot_band_hz or robot_band_hz(plant)
     plants = [plant] + ([with_extra_delay(plant, o.robust_delay_s)] if o.robust_delay_s > 0 and isinstance(plant, DofModel) else [])
     # 1. P gain per candidate target resonance (the paper's step 1 at each target)
     p_gains: dict[float, tuple[float, float]] = {}
     refused = []
+    k = 0.0
     for f_t in o.resonance_grid_hz:
         try:
             _, k, _, _, kp, f_res, _, _ = _p_gain(plant, dof, f_t, fs_hz=fs_hz, delay_samples=delay_samples, method=method)
@@ -281,14 +291,38 @@ def _tune_dof_rejection(
         raise TuningError(f"{dof}: no target resonance gives a P gain: " + "; ".join(refused))
     ls = LoopSearch(plants, fs_hz, delay_samples, method, o.band_hz, rb, o.robot_weight, o.min_modulus_margin,
                     o.min_gain_margin_db, o.min_phase_margin_deg, o.min_gain_reduction_margin_db)
-    specs = [LoopSpec(p, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz) for p in plants]
+    specs = tuple(LoopSpec(p, DofControllerParams(kp=0.0), fs_hz, delay_samples, method, fs_hz) for p in plants)
 
     def verify(p: DofControllerParams) -> bool:
         return all(_meets(margins(sp.with_params(p), n_grid=o.margin_grid), o, reduction=True) for sp in specs)
 
-    rhos = np.linspace(0.02, 0.98, o.rejection_ratio_grid)
-    best, n_eval = search_design(ls, k, p_gains, o.ppf_frequency_ratios, o.zeta_c_grid, rhos,
-                                 np.asarray(o.integral_corner_grid_hz), verify)
+    args = (k, p_gains, o.ppf_frequency_ratios, o.zeta_c_grid, np.linspace(0.02, 0.98, o.rejection_ratio_grid),
+            np.asarray(o.integral_corner_grid_hz), verify)
+    return RejectionSearch(ls=ls, search_args=args, plants=tuple(plants), specs=specs, robot_band_hz=tuple(rb),
+                           p_gains=p_gains, refused=tuple(refused))
+
+
+def _tune_dof_rejection(
+    plant: DofModel,
+    dof: str,
+    options: TuningOptions,
+    *,
+    fs_hz: float,
+    delay_samples: int,
+    method: str,
+) -> DofTuning:
+    """The paper's steps with the free choices picked for disturbance rejection (controller.rejection)."""
+    from controller.rejection import robot_attenuation, search_design
+
+    o = options
+    steps: list[str] = []
+    default_target = TuningOptions.__dataclass_fields__["target_resonance_hz"].default
+    if o.target_resonance_hz != default_target:
+        steps.append(f"{dof}: target_resonance_hz = {o.target_resonance_hz:g} Hz is not used by the rejection "
+                     "strategy (it searches resonance_grid_hz); use strategy='paper' for a fixed target")
+    rs = rejection_search_inputs(plant, dof, o, fs_hz=fs_hz, delay_samples=delay_samples, method=method)
+    rb, plants, specs, p_gains, refused = rs.robot_band_hz, rs.plants, rs.specs, rs.p_gains, rs.refused
+    best, n_eval = search_design(rs.ls, *rs.search_args)
     robust = f" and on the plant with {o.robust_delay_s * 1e6:.0f} us more delay" if len(plants) > 1 else ""
     if best is None:
         raise TuningError(

@@ -11,17 +11,14 @@ import numpy as np
 import pytest
 
 import datasets
-from controller import DofControllerParams, LoopSpec, TuningOptions, margins
+from controller import TuningOptions
 from controller.rejection import (
-    LoopSearch,
     _params,
-    robot_band_hz,
     search_design,
     search_design_reference,
-    with_extra_delay,
 )
 from controller.loop import _closed_A
-from controller.tuning import _meets, _p_gain
+from controller.tuning import rejection_search_inputs
 from sysid.model import PlantModel
 
 FS = 5000.0
@@ -41,39 +38,9 @@ def _stable_one_by_one(ls, p):
 
 
 def _setup(plant, dof: str, o: TuningOptions):
-    plants = [plant, with_extra_delay(plant, o.robust_delay_s)]
-    p_gains, k = {}, None
-    for f_t in o.resonance_grid_hz:
-        _, k, _, _, kp, f_res, _, _ = _p_gain(plant, dof, f_t, fs_hz=FS, delay_samples=1, method="tustin")
-        p_gains[f_t] = (kp, f_res)
-    ls = LoopSearch(
-        plants,
-        FS,
-        1,
-        "tustin",
-        o.band_hz,
-        robot_band_hz(plant),
-        o.robot_weight,
-        o.min_modulus_margin,
-        o.min_gain_margin_db,
-        o.min_phase_margin_deg,
-        o.min_gain_reduction_margin_db,
-    )
-    specs = [LoopSpec(p, DofControllerParams(kp=0.0), FS, 1, "tustin", FS) for p in plants]
-
-    def verify(p):
-        return all(_meets(margins(sp.with_params(p), n_grid=o.margin_grid), o, reduction=True) for sp in specs)
-
-    args = (
-        k,
-        p_gains,
-        o.ppf_frequency_ratios,
-        o.zeta_c_grid,
-        np.linspace(0.02, 0.98, o.rejection_ratio_grid),
-        np.asarray(o.integral_corner_grid_hz),
-        verify,
-    )
-    return ls, args
+    """The loop search and the search arguments tune()'s rejection strategy runs on."""
+    rs = rejection_search_inputs(plant, dof, o, fs_hz=FS, delay_samples=1, method="tustin")
+    return rs.ls, rs.search_args
 
 
 def _plants():
